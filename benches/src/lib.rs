@@ -1,0 +1,2 @@
+//! Criterion benchmarks of the omav hot paths live in `benches/`; run them with
+//! `cargo bench -p omav-benches`. This library is empty.

@@ -1,0 +1,6 @@
+//! # omav-sim
+//!
+//! The rigid-body simulation (plant, actuators, contact, sensors, ToF camera) and the `omav`
+//! command-line program. **The simulation engine is not implemented yet**: the simulation issue
+//! fills this library. Today the crate carries the `omav` binary, whose `vehicle` subcommand
+//! works; subcommands that are not built yet say so and exit with status 2.
