@@ -4,3 +4,10 @@
 //! command-line program. **The simulation engine is not implemented yet**: the simulation issue
 //! fills this library. Today the crate carries the `omav` binary, whose `vehicle` subcommand
 //! works; subcommands that are not built yet say so and exit with status 2.
+
+pub mod actuators;
+pub mod disturbance;
+pub mod environment;
+pub mod plant;
+pub mod rng;
+pub mod world;
