@@ -114,9 +114,8 @@ impl Actuators {
     pub fn step(&mut self, vehicle: &Vehicle, speed_cmd: &[f64], tilt_cmd: &[f64], dt: f64) {
         for (k, &(i, j)) in self.rotor_arm.iter().enumerate() {
             let r = &vehicle.arms[i].rotors[j];
-            let target = if self.rotor_failed[k] || !speed_cmd[k].is_finite() {
-                0.0
-            } else if speed_cmd[k] <= 0.0 {
+            let target = if self.rotor_failed[k] || !speed_cmd[k].is_finite() || speed_cmd[k] <= 0.0
+            {
                 0.0
             } else {
                 speed_cmd[k].clamp(r.speed_min_rad_s, r.speed_max_rad_s)
@@ -127,7 +126,11 @@ impl Actuators {
             } else {
                 r.time_constant_down_s
             };
-            let gain = if tau > 0.0 { -(-dt / tau).exp_m1() } else { 1.0 };
+            let gain = if tau > 0.0 {
+                -(-dt / tau).exp_m1()
+            } else {
+                1.0
+            };
             self.rotor_speeds_rad_s[k] = w + (target - w) * gain;
         }
         for (i, arm) in vehicle.arms.iter().enumerate() {
@@ -138,7 +141,11 @@ impl Actuators {
             }
             let target = tilt_cmd[i].clamp(arm.tilt_min_rad, arm.tilt_max_rad);
             let tau = arm.servo_time_constant_s;
-            let gain = if tau > 0.0 { -(-dt / tau).exp_m1() } else { 1.0 };
+            let gain = if tau > 0.0 {
+                -(-dt / tau).exp_m1()
+            } else {
+                1.0
+            };
             let max_step = arm.tilt_rate_max_rad_s * dt;
             let delta = ((target - a) * gain).clamp(-max_step, max_step);
             let next = (a + delta).clamp(arm.tilt_min_rad, arm.tilt_max_rad);
@@ -215,8 +222,8 @@ mod tests {
             let target = if (k / 500) % 2 == 0 { 2.0 } else { -2.0 };
             let before = a.tilt_angles_rad.clone();
             a.step(&v, &[500.0; 12], &[target; 6], dt);
-            for i in 0..6 {
-                max_rate = max_rate.max((a.tilt_angles_rad[i] - before[i]).abs() / dt);
+            for (now, was) in a.tilt_angles_rad.iter().zip(&before) {
+                max_rate = max_rate.max((now - was).abs() / dt);
             }
         }
         assert!(max_rate <= rate * (1.0 + 1e-12), "max rate {max_rate}");

@@ -167,7 +167,7 @@ pub struct SurfaceConfig {
 enum Geometry {
     HalfSpace(HalfSpace, Pose),
     Cuboid(Cuboid, Pose),
-    Mesh(TriMesh),
+    Mesh(Box<TriMesh>),
 }
 
 /// A built surface.
@@ -302,7 +302,9 @@ impl Environment {
             let omega = (p.stiffness_n_m / tip_mass_kg).sqrt();
             let damping = p.damping_n_s_m
                 + p.friction_coefficient * c.normal_force_n / p.friction_velocity_m_s;
-            dt = dt.min(0.5 / omega).min(2.0 * tip_mass_kg / damping.max(1e-12));
+            dt = dt
+                .min(0.5 / omega)
+                .min(2.0 * tip_mass_kg / damping.max(1e-12));
         }
         dt
     }
@@ -324,20 +326,20 @@ impl Environment {
                 Geometry::Cuboid(c, p) => c.cast_ray_and_get_normal(p, &ray, max, true),
                 Geometry::Mesh(m) => m.cast_local_ray_and_get_normal(&ray, max, true),
             };
-            if let Some(h) = hit {
-                if h.time_of_impact <= max {
-                    max = h.time_of_impact;
-                    let mut normal = n(h.normal);
-                    // A one-sided surface seen from behind still reflects toward the ray.
-                    if normal.dot(direction) > 0.0 {
-                        normal = -normal;
-                    }
-                    best = Some(RayHit {
-                        distance_m: h.time_of_impact,
-                        normal,
-                        surface: i,
-                    });
+            if let Some(h) = hit
+                && h.time_of_impact <= max
+            {
+                max = h.time_of_impact;
+                let mut normal = n(h.normal);
+                // A one-sided surface seen from behind still reflects toward the ray.
+                if normal.dot(direction) > 0.0 {
+                    normal = -normal;
                 }
+                best = Some(RayHit {
+                    distance_m: h.time_of_impact,
+                    normal,
+                    surface: i,
+                });
             }
         }
         best
@@ -382,7 +384,12 @@ impl Surface {
     }
 }
 
-fn invalid(i: usize, c: &SurfaceConfig, field: &str, message: impl Into<String>) -> EnvironmentError {
+fn invalid(
+    i: usize,
+    c: &SurfaceConfig,
+    field: &str,
+    message: impl Into<String>,
+) -> EnvironmentError {
     EnvironmentError::Invalid {
         index: i,
         name: c.name.clone(),
@@ -391,7 +398,12 @@ fn invalid(i: usize, c: &SurfaceConfig, field: &str, message: impl Into<String>)
     }
 }
 
-fn unit(i: usize, c: &SurfaceConfig, field: &str, v: &[f64; 3]) -> Result<Vector3<f64>, EnvironmentError> {
+fn unit(
+    i: usize,
+    c: &SurfaceConfig,
+    field: &str,
+    v: &[f64; 3],
+) -> Result<Vector3<f64>, EnvironmentError> {
     let x = Vector3::from(*v);
     if !x.iter().all(|e| e.is_finite()) || x.norm() < 1e-9 {
         return Err(invalid(i, c, field, "must be a finite non-zero vector"));
@@ -404,15 +416,26 @@ fn build_surface(i: usize, c: &SurfaceConfig, base: &Path) -> Result<Surface, En
     for (field, v, strict) in [
         ("contact.stiffness_n_m", p.stiffness_n_m, true),
         ("contact.damping_n_s_m", p.damping_n_s_m, false),
-        ("contact.friction_coefficient", p.friction_coefficient, false),
-        ("contact.friction_velocity_m_s", p.friction_velocity_m_s, true),
+        (
+            "contact.friction_coefficient",
+            p.friction_coefficient,
+            false,
+        ),
+        (
+            "contact.friction_velocity_m_s",
+            p.friction_velocity_m_s,
+            true,
+        ),
     ] {
         if !v.is_finite() || v < 0.0 || (strict && v == 0.0) {
             return Err(invalid(
                 i,
                 c,
                 field,
-                format!("must be {} and finite, got {v}", if strict { "> 0" } else { ">= 0" }),
+                format!(
+                    "must be {} and finite, got {v}",
+                    if strict { "> 0" } else { ">= 0" }
+                ),
             ));
         }
     }
@@ -433,14 +456,28 @@ fn build_surface(i: usize, c: &SurfaceConfig, base: &Path) -> Result<Surface, En
             orientation_xyzw,
         } => {
             if half_extents_m.iter().any(|h| !h.is_finite() || *h <= 0.0) {
-                return Err(invalid(i, c, "shape.half_extents_m", "must be > 0 and finite"));
+                return Err(invalid(
+                    i,
+                    c,
+                    "shape.half_extents_m",
+                    "must be > 0 and finite",
+                ));
             }
             let qn: f64 = orientation_xyzw.iter().map(|x| x * x).sum::<f64>().sqrt();
             if !qn.is_finite() || qn < 1e-9 {
-                return Err(invalid(i, c, "shape.orientation_xyzw", "must be a non-zero quaternion"));
+                return Err(invalid(
+                    i,
+                    c,
+                    "shape.orientation_xyzw",
+                    "must be a non-zero quaternion",
+                ));
             }
             Geometry::Cuboid(
-                Cuboid::new(GVec::new(half_extents_m[0], half_extents_m[1], half_extents_m[2])),
+                Cuboid::new(GVec::new(
+                    half_extents_m[0],
+                    half_extents_m[1],
+                    half_extents_m[2],
+                )),
                 pose(center_m, orientation_xyzw),
             )
         }
@@ -459,7 +496,12 @@ fn build_surface(i: usize, c: &SurfaceConfig, base: &Path) -> Result<Surface, En
                 }
             }
             if !half_angle_rad.is_finite() || *half_angle_rad <= 0.0 || *half_angle_rad > 3.1 {
-                return Err(invalid(i, c, "shape.half_angle_rad", "must lie in (0, 3.1]"));
+                return Err(invalid(
+                    i,
+                    c,
+                    "shape.half_angle_rad",
+                    "must lie in (0, 3.1]",
+                ));
             }
             let (v, t) = vault_mesh(
                 &Vector3::from(*axis_point_m),
@@ -508,7 +550,12 @@ fn mesh(
         return Err(invalid(i, c, "shape.vertices_m", "must be finite"));
     }
     if triangles.is_empty() {
-        return Err(invalid(i, c, "shape.triangles", "needs at least one triangle"));
+        return Err(invalid(
+            i,
+            c,
+            "shape.triangles",
+            "needs at least one triangle",
+        ));
     }
     if let Some(t) = triangles
         .iter()
@@ -518,12 +565,18 @@ fn mesh(
             i,
             c,
             "shape.triangles",
-            format!("triangle {t:?} names a vertex beyond the {} given", vertices.len()),
+            format!(
+                "triangle {t:?} names a vertex beyond the {} given",
+                vertices.len()
+            ),
         ));
     }
-    let verts = vertices.iter().map(|v| GVec::new(v[0], v[1], v[2])).collect();
+    let verts = vertices
+        .iter()
+        .map(|v| GVec::new(v[0], v[1], v[2]))
+        .collect();
     TriMesh::new(verts, triangles)
-        .map(Geometry::Mesh)
+        .map(|m| Geometry::Mesh(Box::new(m)))
         .map_err(|e| invalid(i, c, "shape", format!("bad mesh: {e}")))
 }
 
@@ -580,12 +633,15 @@ fn vault_mesh(
     (v, t)
 }
 
+/// Vertices (m) and triangles of a mesh.
+pub type MeshData = (Vec<[f64; 3]>, Vec<[u32; 3]>);
+
 /// Parses the `v` and `f` lines of a Wavefront OBJ file (faces with more than three vertices
 /// are fanned into triangles; `f 1/2/3` forms take the vertex index).
 ///
 /// # Errors
 /// A message naming the line.
-pub fn parse_obj(text: &str) -> Result<(Vec<[f64; 3]>, Vec<[u32; 3]>), String> {
+pub fn parse_obj(text: &str) -> Result<MeshData, String> {
     let mut v = Vec::new();
     let mut t = Vec::new();
     for (ln, line) in text.lines().enumerate() {
@@ -656,15 +712,33 @@ mod tests {
         let env = wall();
         let mut out = Vec::new();
         // 2 mm penetration, at rest: f = k delta.
-        env.tip_contacts(0.0, &Vector3::new(1.992, 0.0, 0.0), &Vector3::zeros(), 0.01, &mut out);
+        env.tip_contacts(
+            0.0,
+            &Vector3::new(1.992, 0.0, 0.0),
+            &Vector3::zeros(),
+            0.01,
+            &mut out,
+        );
         assert_eq!(out.len(), 1);
         assert!((out[0].normal_force_n - 5000.0 * 0.002).abs() < 1e-9);
         assert!((out[0].normal - Vector3::new(-1.0, 0.0, 0.0)).norm() < 1e-12);
         // Leaving fast: the damper would pull; the force is clamped at zero.
-        env.tip_contacts(0.0, &Vector3::new(1.992, 0.0, 0.0), &Vector3::new(-1.0, 0.0, 0.0), 0.01, &mut out);
+        env.tip_contacts(
+            0.0,
+            &Vector3::new(1.992, 0.0, 0.0),
+            &Vector3::new(-1.0, 0.0, 0.0),
+            0.01,
+            &mut out,
+        );
         assert_eq!(out[0].normal_force_n, 0.0);
         // Out of contact.
-        env.tip_contacts(0.0, &Vector3::new(1.5, 0.0, 0.0), &Vector3::zeros(), 0.01, &mut out);
+        env.tip_contacts(
+            0.0,
+            &Vector3::new(1.5, 0.0, 0.0),
+            &Vector3::zeros(),
+            0.01,
+            &mut out,
+        );
         assert!(out.is_empty());
     }
 
@@ -672,7 +746,13 @@ mod tests {
     fn sliding_friction_is_mu_times_normal_force() {
         let env = wall();
         let mut out = Vec::new();
-        env.tip_contacts(0.0, &Vector3::new(1.995, 0.0, 0.0), &Vector3::new(0.0, 0.5, 0.0), 0.01, &mut out);
+        env.tip_contacts(
+            0.0,
+            &Vector3::new(1.995, 0.0, 0.0),
+            &Vector3::new(0.0, 0.5, 0.0),
+            0.01,
+            &mut out,
+        );
         let c = out[0];
         // |v_t| = 0.5 m/s >> v_s: tanh = 1 to 1e-20.
         assert!((c.friction_force_n.norm() - 0.3 * c.normal_force_n).abs() < 1e-9);
@@ -710,12 +790,18 @@ mod tests {
             Path::new("."),
         )
         .unwrap();
-        let (d, _, nrm) = env.surfaces[0].signed_distance(&Vector3::new(2.5, 0.0, 1.0)).unwrap();
+        let (d, _, nrm) = env.surfaces[0]
+            .signed_distance(&Vector3::new(2.5, 0.0, 1.0))
+            .unwrap();
         assert!((d - 0.4).abs() < 1e-12 && (nrm.x + 1.0).abs() < 1e-12);
-        let (d, _, _) = env.surfaces[0].signed_distance(&Vector3::new(2.95, 0.0, 1.0)).unwrap();
+        let (d, _, _) = env.surfaces[0]
+            .signed_distance(&Vector3::new(2.95, 0.0, 1.0))
+            .unwrap();
         assert!((d + 0.05).abs() < 1e-12, "inside the box: {d}");
         // Below the crown of the vault: 0.5 m from the surface (4 m up), normal down.
-        let (d, _, nrm) = env.surfaces[1].signed_distance(&Vector3::new(0.0, 0.0, 3.5)).unwrap();
+        let (d, _, nrm) = env.surfaces[1]
+            .signed_distance(&Vector3::new(0.0, 0.0, 3.5))
+            .unwrap();
         assert!((d - 0.5).abs() < 1e-3, "{d}");
         assert!(nrm.z < -0.999);
         // A ray straight up hits the crown at 4 m.
@@ -738,8 +824,13 @@ mod tests {
             contact: ContactParams::default(),
             force_sensor: false,
         };
-        let e = Environment::new(&[bad], Path::new(".")).unwrap_err().to_string();
-        assert!(e.contains("surfaces[0]") && e.contains("shape.normal"), "{e}");
+        let e = Environment::new(&[bad], Path::new("."))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("surfaces[0]") && e.contains("shape.normal"),
+            "{e}"
+        );
         let e = parse_obj("v 0 0 0\nv 1 0 0\nf 1 2\n").unwrap_err();
         assert!(e.contains("line 3"));
     }

@@ -6,8 +6,10 @@
 //! works; subcommands that are not built yet say so and exit with status 2.
 
 pub mod actuators;
+pub mod camera;
 pub mod disturbance;
 pub mod environment;
 pub mod plant;
 pub mod rng;
+pub mod sensors;
 pub mod world;

@@ -167,8 +167,7 @@ impl Plant {
         let sum = |a: Vector3<f64>, b: Vector3<f64>, c: Vector3<f64>, d: Vector3<f64>| {
             (a + (b + c) * 2.0 + d) * (dt / 6.0)
         };
-        let q = s.attitude.into_inner()
-            + (k1.dq + (k2.dq + k3.dq) * 2.0 + k4.dq) * (dt / 6.0);
+        let q = s.attitude.into_inner() + (k1.dq + (k2.dq + k3.dq) * 2.0 + k4.dq) * (dt / 6.0);
         BodyState {
             position_m: s.position_m + sum(k1.dp, k2.dp, k3.dp, k4.dp),
             velocity_m_s: s.velocity_m_s + sum(k1.dv, k2.dv, k3.dv, k4.dv),
@@ -205,19 +204,22 @@ mod tests {
         // Spin about a non-principal axis: the body tumbles.
         s.angular_velocity_rad_s = Vector3::new(3.0, 0.5, 2.0);
         let h0 = s.attitude * (plant.inertia_kg_m2 * s.angular_velocity_rad_s);
-        let weightless = |st: &BodyState| AppliedWrench {
+        let weightless = |_: &BodyState| AppliedWrench {
             // Cancel gravity to isolate the rotational dynamics.
             force_world_n: Vector3::z() * plant.mass_kg * plant.gravity_m_s2,
             torque_body_nm: Vector3::zeros(),
         };
-        let _ = weightless(&s);
         let e0 = plant.energy_j(&s);
         for _ in 0..10_000 {
             s = plant.step(&s, 1e-3, weightless);
         }
         let e1 = plant.energy_j(&s);
         let h1 = s.attitude * (plant.inertia_kg_m2 * s.angular_velocity_rad_s);
-        assert!(((e1 - e0) / e0).abs() < 1e-8, "energy drift {}", (e1 - e0) / e0);
+        assert!(
+            ((e1 - e0) / e0).abs() < 1e-8,
+            "energy drift {}",
+            (e1 - e0) / e0
+        );
         assert!((h1 - h0).norm() / h0.norm() < 1e-8);
         assert!((s.attitude.norm() - 1.0).abs() < 1e-12);
     }

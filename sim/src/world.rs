@@ -125,7 +125,8 @@ impl World {
     /// Velocity of the body origin, world frame, m/s.
     #[must_use]
     pub fn origin_velocity_m_s(&self) -> Vector3<f64> {
-        self.state.point_velocity_world(&(-self.plant.com_offset_body_m))
+        self.state
+            .point_velocity_world(&(-self.plant.com_offset_body_m))
     }
 
     /// Advances one physics step with the actuator commands held.
@@ -145,7 +146,9 @@ impl World {
         let tip_v = self.state.point_velocity_world(&tip_b);
         self.environment
             .tip_contacts(self.time_s, &tip, &tip_v, radius, &mut self.scratch);
-        let stable = self.environment.stable_step_s(&self.scratch, self.tip_mass_kg);
+        let stable = self
+            .environment
+            .stable_step_s(&self.scratch, self.tip_mass_kg);
         let n = if stable.is_finite() {
             ((dt / stable).ceil() as usize).clamp(1, self.max_substeps)
         } else {
@@ -162,7 +165,8 @@ impl World {
                 let tip = s.point_world(&tip_b);
                 let tip_v = s.point_velocity_world(&tip_b);
                 env.tip_contacts(t, &tip, &tip_v, radius, scratch);
-                let contact: Vector3<f64> = scratch.iter().map(ContactSample::force_on_tool_n).sum();
+                let contact: Vector3<f64> =
+                    scratch.iter().map(ContactSample::force_on_tool_n).sum();
                 let at_tip = contact + rope;
                 AppliedWrench {
                     force_world_n: r * act.force + wind + at_tip,
@@ -182,7 +186,10 @@ impl World {
     /// Total contact force on the tool now, world frame, N.
     #[must_use]
     pub fn contact_force_n(&self) -> Vector3<f64> {
-        self.contacts.iter().map(ContactSample::force_on_tool_n).sum()
+        self.contacts
+            .iter()
+            .map(ContactSample::force_on_tool_n)
+            .sum()
     }
 
     /// Total external wrench on the body now (contact, rope, wind) about the body origin in the
@@ -195,7 +202,8 @@ impl World {
         let f_b = r.transpose() * (at_tip + wind);
         let tip_from_origin = self.vehicle.tool_tip_body_m();
         let c = self.plant.com_offset_body_m;
-        let t_b = tip_from_origin.cross(&(r.transpose() * at_tip)) + c.cross(&(r.transpose() * wind));
+        let t_b =
+            tip_from_origin.cross(&(r.transpose() * at_tip)) + c.cross(&(r.transpose() * wind));
         omav_model::Wrench::new(f_b, t_b)
     }
 }
@@ -289,8 +297,14 @@ mod tests {
             last = f;
         }
         assert!((last - push).abs() < 0.01 * push, "steady force {last}");
-        assert!(min_force > 0.0, "contact chattered: force reached {min_force}");
+        assert!(
+            min_force > 0.0,
+            "contact chattered: force reached {min_force}"
+        );
         let pen = w.contacts[0].penetration_m;
-        assert!((pen - push / 5000.0).abs() < 0.02 * push / 5000.0, "penetration {pen}");
+        assert!(
+            (pen - push / 5000.0).abs() < 0.02 * push / 5000.0,
+            "penetration {pen}"
+        );
     }
 }
