@@ -9,6 +9,9 @@ pub mod actuators;
 pub mod camera;
 pub mod disturbance;
 pub mod environment;
+pub mod log;
+#[cfg(feature = "plots")]
+pub mod plots;
 pub mod plant;
 pub mod rng;
 pub mod sensors;
