@@ -67,13 +67,19 @@ pub struct GainConfig {
 
 /// Default translational natural frequency, rad/s (an assumption: the paper gives no gains).
 ///
-/// With the rope-pull-3 multiplier 5 it keeps a 25 N pull under 0.12 m (the paper reports
-/// under 0.3 m), and with the contact multiplier 0.25 a set point 0.1 m behind a wall presses
-/// with about 1.1 N (the paper's NDT contact reaches 1.8 N).
-pub const DEFAULT_TRANSLATIONAL_NATURAL_FREQUENCY_RAD_S: f64 = 3.0;
-/// Default rotational natural frequency, rad/s (an assumption: attitude twice as stiff as
-/// position, as the paper wants a stiff response to orientation errors).
-pub const DEFAULT_ROTATIONAL_NATURAL_FREQUENCY_RAD_S: f64 = 6.0;
+/// Chosen so that two numbers the paper does report agree: with the contact multiplier 0.25 a
+/// set point 0.1 m behind a wall presses with `0.25 m w^2 0.1 m` = 1.9 N (the paper's NDT
+/// contact reaches 1.8 N, section V-E); and with the rope-pull-3 multiplier 5 a 25 N pull is
+/// held at 0.066 m in steady state, its transient with the unity-gain estimator staying under
+/// the paper's 0.3 m (the `rope-pull-3` simulation measures it). At 3 rad/s the transient of
+/// that pull reached 0.32 m and the contact force 1.1 N.
+pub const DEFAULT_TRANSLATIONAL_NATURAL_FREQUENCY_RAD_S: f64 = 4.0;
+/// Default rotational natural frequency, rad/s (an assumption: the paper wants "a stiff
+/// response to error in orientation" and gives no gains). 10 rad/s is a third of the rotor
+/// lag's bandwidth (30 ms, 33 rad/s). At 6 rad/s the friction torque of the simulated
+/// push-and-slide (0.6 N at the 0.6 m tool tip, before the 1/s estimator catches up) tipped
+/// the attitude by 0.084 rad, past the paper's 0.07 rad; at 10 rad/s it stays near 0.03 rad.
+pub const DEFAULT_ROTATIONAL_NATURAL_FREQUENCY_RAD_S: f64 = 10.0;
 /// Default damping ratio on every axis: critical, so the tool does not overshoot into a wall.
 pub const DEFAULT_DAMPING_RATIO: f64 = 1.0;
 

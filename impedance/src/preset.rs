@@ -1,7 +1,7 @@
 //! The rows of the paper's Table III ("Tool and impedance parameters for experiments") by name.
 //!
 //! `phi_t` and the six multipliers are exactly the table's. The gains are not in the paper;
-//! every preset uses [`GainConfig::default`] (translation 3 rad/s, rotation 6 rad/s, critically
+//! every preset uses [`GainConfig::default`] (translation 4 rad/s, rotation 10 rad/s, critically
 //! damped), since nothing in the paper implies different gains between experiments, and the
 //! paper's unity estimator gain.
 //!

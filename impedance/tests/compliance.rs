@@ -49,7 +49,8 @@ fn steady_deviation(preset: &str, push_world: Vector6<f64>) -> (Vector6<f64>, Ve
 }
 
 fn k_trans(v: &Vehicle) -> f64 {
-    v.mass_kg * 3.0 * 3.0
+    let w = omav_impedance::config::DEFAULT_TRANSLATIONAL_NATURAL_FREQUENCY_RAD_S;
+    v.mass_kg * w * w
 }
 
 fn assert_close(got: f64, want: f64, what: &str) {
@@ -127,7 +128,8 @@ fn rope_pull_yaw_compliance_and_rejection() {
     let twist = Vector6::new(0.0, 0.0, 0.0, 0.0, 0.0, t);
     let (d4, v) = steady_deviation("rope-pull-4", twist);
     let (d5, _) = steady_deviation("rope-pull-5", twist);
-    let k_yaw = v.inertia()[(2, 2)] * 6.0 * 6.0;
+    let w = omav_impedance::config::DEFAULT_ROTATIONAL_NATURAL_FREQUENCY_RAD_S;
+    let k_yaw = v.inertia()[(2, 2)] * w * w;
     assert_close(d4[5], t / (0.25 * k_yaw), "rope-pull-4 yaw");
     assert_close(d5[5], t / (5.0 * k_yaw), "rope-pull-5 yaw");
     // The same pull moves the position of rope-pull-5 by nothing (it is a pure torque).

@@ -23,7 +23,11 @@ fn reference_law(
     sp: &Setpoint,
 ) -> Wrench {
     let (m, j) = (vehicle.mass_kg, vehicle.inertia());
-    let (wt, wr, zeta) = (3.0, 6.0, 1.0);
+    let (wt, wr, zeta) = (
+        omav_impedance::config::DEFAULT_TRANSLATIONAL_NATURAL_FREQUENCY_RAD_S,
+        omav_impedance::config::DEFAULT_ROTATIONAL_NATURAL_FREQUENCY_RAD_S,
+        omav_impedance::config::DEFAULT_DAMPING_RATIO,
+    );
     let r = s.attitude;
     let e_p = r.transpose() * (s.position_m - sp.position_m);
     let e_v = s.velocity_body_m_s - r.transpose() * sp.velocity_m_s;

@@ -6,13 +6,19 @@
 //! works; subcommands that are not built yet say so and exit with status 2.
 
 pub mod actuators;
+pub mod builtin;
 pub mod camera;
 pub mod disturbance;
 pub mod environment;
+#[cfg(feature = "plots")]
+pub mod figures;
 pub mod log;
+pub mod metrics;
 #[cfg(feature = "plots")]
 pub mod plots;
 pub mod plant;
 pub mod rng;
+pub mod runner;
+pub mod scenario;
 pub mod sensors;
 pub mod world;
