@@ -9,7 +9,9 @@ use nalgebra::Vector3;
 pub struct SurfaceEstimate {
     /// Mean of the selected points: the contact point estimate, m.
     pub contact_point_m: Vector3<f64>,
-    /// Unit plane normal, oriented back toward the sensor (`normal . axis_direction <= 0`).
+    /// Unit plane normal, oriented back toward the sensor (`normal . axis_direction <= 0`;
+    /// when the axis lies in the plane, `|normal . axis_direction| <= 1e-12`, the side of the
+    /// sensor origin decides).
     pub normal: Vector3<f64>,
     /// Distance of the contact point from the axis origin along the axis direction, m.
     pub distance_m: f64,
