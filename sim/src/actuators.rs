@@ -49,6 +49,16 @@ pub struct Actuators {
     rotor_failed: Vec<bool>,
     servo_stuck: Vec<bool>,
     rotor_arm: Vec<(usize, usize)>,
+    /// Lag gains `1 - exp(-dt / tau)` for the last `dt`: (dt, rotor up, rotor down, servo).
+    gains: (f64, Vec<f64>, Vec<f64>, Vec<f64>),
+}
+
+fn lag_gain(dt: f64, tau: f64) -> f64 {
+    if tau > 0.0 {
+        -(-dt / tau).exp_m1()
+    } else {
+        1.0
+    }
 }
 
 impl Actuators {
@@ -72,6 +82,7 @@ impl Actuators {
             rotor_failed: vec![false; rotor_arm.len()],
             servo_stuck: vec![false; vehicle.group_count()],
             rotor_arm,
+            gains: (f64::NAN, Vec::new(), Vec::new(), Vec::new()),
         }
     }
 
@@ -112,6 +123,28 @@ impl Actuators {
 
     /// Advances every actuator by `dt` seconds toward its command.
     pub fn step(&mut self, vehicle: &Vehicle, speed_cmd: &[f64], tilt_cmd: &[f64], dt: f64) {
+        if self.gains.0 != dt {
+            // The physics step is fixed: compute the exponentials once, not every step.
+            let rotors = || {
+                self.rotor_arm
+                    .iter()
+                    .map(|&(i, j)| &vehicle.arms[i].rotors[j])
+            };
+            self.gains = (
+                dt,
+                rotors()
+                    .map(|r| lag_gain(dt, r.time_constant_up_s))
+                    .collect(),
+                rotors()
+                    .map(|r| lag_gain(dt, r.time_constant_down_s))
+                    .collect(),
+                vehicle
+                    .arms
+                    .iter()
+                    .map(|a| lag_gain(dt, a.servo_time_constant_s))
+                    .collect(),
+            );
+        }
         for (k, &(i, j)) in self.rotor_arm.iter().enumerate() {
             let r = &vehicle.arms[i].rotors[j];
             let target = if self.rotor_failed[k] || !speed_cmd[k].is_finite() || speed_cmd[k] <= 0.0
@@ -121,15 +154,10 @@ impl Actuators {
                 speed_cmd[k].clamp(r.speed_min_rad_s, r.speed_max_rad_s)
             };
             let w = self.rotor_speeds_rad_s[k];
-            let tau = if target > w {
-                r.time_constant_up_s
+            let gain = if target > w {
+                self.gains.1[k]
             } else {
-                r.time_constant_down_s
-            };
-            let gain = if tau > 0.0 {
-                -(-dt / tau).exp_m1()
-            } else {
-                1.0
+                self.gains.2[k]
             };
             self.rotor_speeds_rad_s[k] = w + (target - w) * gain;
         }
@@ -140,14 +168,8 @@ impl Actuators {
                 continue;
             }
             let target = tilt_cmd[i].clamp(arm.tilt_min_rad, arm.tilt_max_rad);
-            let tau = arm.servo_time_constant_s;
-            let gain = if tau > 0.0 {
-                -(-dt / tau).exp_m1()
-            } else {
-                1.0
-            };
             let max_step = arm.tilt_rate_max_rad_s * dt;
-            let delta = ((target - a) * gain).clamp(-max_step, max_step);
+            let delta = ((target - a) * self.gains.3[i]).clamp(-max_step, max_step);
             let next = (a + delta).clamp(arm.tilt_min_rad, arm.tilt_max_rad);
             self.tilt_rates_rad_s[i] = (next - a) / dt;
             self.tilt_angles_rad[i] = next;
@@ -166,11 +188,17 @@ impl Actuators {
     #[must_use]
     pub fn group_thrusts_n(&self, vehicle: &Vehicle) -> Vec<f64> {
         let mut out = vec![0.0; vehicle.group_count()];
+        self.group_thrusts_into(vehicle, &mut out);
+        out
+    }
+
+    /// Thrust of each group now, N, written into `out` (one entry per group).
+    pub fn group_thrusts_into(&self, vehicle: &Vehicle, out: &mut [f64]) {
+        out.fill(0.0);
         for (k, &(i, j)) in self.rotor_arm.iter().enumerate() {
             let w = self.rotor_speeds_rad_s[k];
             out[i] += vehicle.arms[i].rotors[j].thrust_coefficient * w * w;
         }
-        out
     }
 }
 

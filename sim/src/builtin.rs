@@ -10,10 +10,23 @@ pub const BUILTIN: &[(&str, &str)] = &[
     ("rope-pull-3", include_str!("../scenarios/rope-pull-3.toml")),
     ("rope-pull-4", include_str!("../scenarios/rope-pull-4.toml")),
     ("rope-pull-5", include_str!("../scenarios/rope-pull-5.toml")),
-    ("push-and-slide", include_str!("../scenarios/push-and-slide.toml")),
+    (
+        "push-and-slide",
+        include_str!("../scenarios/push-and-slide.toml"),
+    ),
+    (
+        "tof-servoing",
+        include_str!("../scenarios/tof-servoing.toml"),
+    ),
     ("contact-ndt", include_str!("../scenarios/contact-ndt.toml")),
-    ("force-eval-1", include_str!("../scenarios/force-eval-1.toml")),
-    ("force-eval-2", include_str!("../scenarios/force-eval-2.toml")),
+    (
+        "force-eval-1",
+        include_str!("../scenarios/force-eval-1.toml"),
+    ),
+    (
+        "force-eval-2",
+        include_str!("../scenarios/force-eval-2.toml"),
+    ),
 ];
 
 /// The built-in scenario of a name.
@@ -22,17 +35,22 @@ pub const BUILTIN: &[(&str, &str)] = &[
 /// [`ScenarioError::Invalid`] for an unknown name (the message lists the known ones), or a
 /// parse error of the embedded file (a bug, caught by the tests).
 pub fn builtin(name: &str) -> Result<Scenario, ScenarioError> {
-    let (_, text) = BUILTIN
-        .iter()
-        .find(|(n, _)| *n == name)
-        .ok_or_else(|| ScenarioError::Invalid {
-            name: name.into(),
-            field: "scenario".into(),
-            message: format!(
-                "no built-in scenario of that name; known: {}",
-                BUILTIN.iter().map(|(n, _)| *n).collect::<Vec<_>>().join(", ")
-            ),
-        })?;
+    let (_, text) =
+        BUILTIN
+            .iter()
+            .find(|(n, _)| *n == name)
+            .ok_or_else(|| ScenarioError::Invalid {
+                name: name.into(),
+                field: "scenario".into(),
+                message: format!(
+                    "no built-in scenario of that name; known: {}",
+                    BUILTIN
+                        .iter()
+                        .map(|(n, _)| *n)
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                ),
+            })?;
     Scenario::from_toml_str(text, &format!("built-in {name}"))
 }
 
@@ -73,6 +91,39 @@ mod tests {
             let s = builtin(name).unwrap();
             assert_eq!(&s.name, name);
         }
-        assert!(builtin("nope").unwrap_err().to_string().contains("rope-pull-1"));
+        assert!(
+            builtin("nope")
+                .unwrap_err()
+                .to_string()
+                .contains("rope-pull-1")
+        );
+    }
+}
+
+#[cfg(test)]
+mod surface_task_tests {
+    use super::*;
+
+    #[test]
+    fn surface_task_fields_are_validated_by_name() {
+        let (_, text) = BUILTIN.iter().find(|(n, _)| *n == "tof-servoing").unwrap();
+        let slow = text.replace("max_speed_m_s = 0.3", "max_speed_m_s = 0.1");
+        let e = Scenario::from_toml_str(&slow, "t.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("task.max_speed_m_s"), "{e}");
+        let bad_goal = text.replace(
+            "approach_tool_goal_m = [0.5472, 0.0, 3.5031]",
+            "approach_tool_goal_m = [0.5472, 0.0, nan]",
+        );
+        let e = Scenario::from_toml_str(&bad_goal, "t.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("task.approach_tool_goal_m"), "{e}");
+        let typo = text.replace("approach_keep_attitude", "approach_keep_atitude");
+        let e = Scenario::from_toml_str(&typo, "t.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("approach_keep_atitude"), "{e}");
     }
 }

@@ -147,13 +147,25 @@ impl TofCamera {
         origin_w: &Vector3<f64>,
     ) -> TofFrame {
         let (r_wc, p_wc) = self.pose_world(r_wb, origin_w);
-        for (k, ray) in self.rays_c.iter().enumerate() {
-            let dir_w = r_wc * ray;
-            self.depth[k] = match env.cast_ray(&p_wc, &dir_w, self.range_max_m) {
-                Some(hit) if hit.distance_m >= self.range_min_m => hit.distance_m,
-                _ => f64::NAN,
-            };
-        }
+        // Ray casting is deterministic and independent per pixel: split it over two threads.
+        // The noise pass below stays sequential, so a seeded frame is the same either way.
+        let (range_min, range_max) = (self.range_min_m, self.range_max_m);
+        let cast = |rays: &[Vector3<f64>], depth: &mut [f64]| {
+            for (ray, d) in rays.iter().zip(depth.iter_mut()) {
+                let dir_w = r_wc * ray;
+                *d = match env.cast_ray(&p_wc, &dir_w, range_max) {
+                    Some(hit) if hit.distance_m >= range_min => hit.distance_m,
+                    _ => f64::NAN,
+                };
+            }
+        };
+        let half = self.rays_c.len() / 2;
+        let (rays_a, rays_b) = self.rays_c.split_at(half);
+        let (depth_a, depth_b) = self.depth.split_at_mut(half);
+        std::thread::scope(|s| {
+            s.spawn(|| cast(rays_b, depth_b));
+            cast(rays_a, depth_a);
+        });
         let (w, h) = (self.width, self.height);
         let mut points = Vec::with_capacity(w * h);
         for v in 0..h {

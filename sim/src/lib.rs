@@ -14,9 +14,9 @@ pub mod environment;
 pub mod figures;
 pub mod log;
 pub mod metrics;
+pub mod plant;
 #[cfg(feature = "plots")]
 pub mod plots;
-pub mod plant;
 pub mod rng;
 pub mod runner;
 pub mod scenario;

@@ -172,8 +172,11 @@ impl Log {
                 log_time: t_ns,
                 publish_time: t_ns,
             };
-            w.write_to_known_channel(&header, serde_json::Value::Object(obj).to_string().as_bytes())
-                .map_err(|e| e.to_string())?;
+            w.write_to_known_channel(
+                &header,
+                serde_json::Value::Object(obj).to_string().as_bytes(),
+            )
+            .map_err(|e| e.to_string())?;
             for (ch, cols) in &pose_channels {
                 let v: Vec<f64> = cols.iter().map(|c| c[r]).collect();
                 if v.iter().any(|x| !x.is_finite()) {

@@ -25,7 +25,12 @@ fn rms(v: &[f64]) -> f64 {
 }
 
 fn vec3(log: &Log, prefix: &str, suffix: &str, k: usize) -> Vector3<f64> {
-    let c = |a: &str| col(log, &format!("{prefix}{a}{suffix}")).get(k).copied().unwrap_or(f64::NAN);
+    let c = |a: &str| {
+        col(log, &format!("{prefix}{a}{suffix}"))
+            .get(k)
+            .copied()
+            .unwrap_or(f64::NAN)
+    };
     Vector3::new(c("x"), c("y"), c("z"))
 }
 
@@ -53,9 +58,17 @@ pub fn kind_metrics(s: &Scenario, v: &Vehicle, log: &Log, m: &mut Map<String, Va
     let contact_time = contact_rows.len() as f64 * dt;
     m.insert(
         "max_attitude_error_rad".into(),
-        col(log, "attitude_error_rad").iter().copied().fold(0.0, f64::max).into(),
+        col(log, "attitude_error_rad")
+            .iter()
+            .copied()
+            .fold(0.0, f64::max)
+            .into(),
     );
     m.insert("contact_time_s".into(), contact_time.into());
+    let pos_err = (0..n)
+        .map(|k| (vec3(log, "true_", "_m", k) - vec3(log, "sp_", "_m", k)).norm())
+        .fold(0.0, f64::max);
+    m.insert("max_position_error_m".into(), pos_err.into());
     match s.kind {
         ScenarioKind::RopePull => {
             let p0 = Vector3::from(s.start.position_m);
@@ -77,7 +90,11 @@ pub fn kind_metrics(s: &Scenario, v: &Vehicle, log: &Log, m: &mut Map<String, Va
             m.insert("max_yaw_deviation_rad".into(), yaw_dev.into());
             m.insert(
                 "peak_pull_force_n".into(),
-                col(log, "rope_force_n").iter().copied().fold(0.0, f64::max).into(),
+                col(log, "rope_force_n")
+                    .iter()
+                    .copied()
+                    .fold(0.0, f64::max)
+                    .into(),
             );
             m.insert("peak_pull_torque_nm".into(), torque.into());
         }
@@ -159,13 +176,17 @@ pub fn kind_metrics(s: &Scenario, v: &Vehicle, log: &Log, m: &mut Map<String, Va
             for k in 0..n {
                 for (a, axis) in ["x", "y", "z"].iter().enumerate() {
                     fe[a].push(
-                        col(log, &format!("est_f{axis}_n"))[k] - col(log, &format!("ext_f{axis}_n"))[k],
+                        col(log, &format!("est_f{axis}_n"))[k]
+                            - col(log, &format!("ext_f{axis}_n"))[k],
                     );
                 }
             }
             let f_rmse: Vec<f64> = fe.iter().map(|e| rms(e)).collect();
             m.insert("force_rmse_n".into(), json!(f_rmse));
-            m.insert("max_force_rmse_n".into(), f_rmse.iter().copied().fold(0.0, f64::max).into());
+            m.insert(
+                "max_force_rmse_n".into(),
+                f_rmse.iter().copied().fold(0.0, f64::max).into(),
+            );
             let mut pose = Map::new();
             for (key, a, b, angle) in [
                 ("x_m", "est_x_m", "true_x_m", false),
@@ -190,6 +211,151 @@ pub fn kind_metrics(s: &Scenario, v: &Vehicle, log: &Log, m: &mut Map<String, Va
             };
             m.insert("mean_contact_force_n".into(), mean_f.into());
         }
-        ScenarioKind::TofServoing | ScenarioKind::Custom => {}
+        ScenarioKind::TofServoing => tof_servoing_metrics(log, dt, m),
+        ScenarioKind::Custom => {}
+    }
+}
+
+/// Phase numbers of the runner's `planner_phase` column.
+const PHASE_SLIDE: f64 = 4.0;
+const PHASE_LEAVE: f64 = 5.0;
+
+/// Metrics of the ToF servoing experiment (paper V-D), from the log columns `tip_*_m`,
+/// `in_contact` (the true contact force is positive), `planner_phase`, `fit_count` and
+/// `normal_error_rad`; `dt` is the log period, s.
+///
+/// - `surface_path_length_m`: length of the true tool-tip path over consecutive rows in
+///   contact;
+/// - `mean_surface_speed_m_s`: path length in contact during the slide phase over the time
+///   in contact during the slide;
+/// - `contact_lost_s`: time out of contact between the first contact and the start of the
+///   leave phase after it (the end of the log if there is none); NaN without contact;
+/// - `normal_error_rad` RMS and max over the valid fits (one sample per fit, `fit_count`
+///   increments), the error being the angle between the estimated and the true normal where
+///   the true tool axis meets the surface.
+pub fn tof_servoing_metrics(log: &Log, dt: f64, m: &mut Map<String, Value>) {
+    let n = log.len();
+    let contact = col(log, "in_contact");
+    let phase = col(log, "planner_phase");
+    let in_c = |k: usize| contact.get(k).is_some_and(|c| *c > 0.5);
+    let is_slide = |k: usize| phase.get(k).is_some_and(|p| *p == PHASE_SLIDE);
+    let mut path = 0.0;
+    let mut slide_path = 0.0;
+    let mut slide_contact_s = 0.0;
+    for k in 0..n {
+        if in_c(k) && is_slide(k) {
+            slide_contact_s += dt;
+        }
+        if k > 0 && in_c(k) && in_c(k - 1) {
+            let step = (vec3(log, "tip_", "_m", k) - vec3(log, "tip_", "_m", k - 1)).norm();
+            path += step;
+            if is_slide(k) && is_slide(k - 1) {
+                slide_path += step;
+            }
+        }
+    }
+    m.insert("surface_path_length_m".into(), path.into());
+    m.insert("slide_path_length_m".into(), slide_path.into());
+    m.insert("slide_contact_time_s".into(), slide_contact_s.into());
+    let speed = if slide_contact_s > 0.0 {
+        slide_path / slide_contact_s
+    } else {
+        0.0
+    };
+    m.insert("mean_surface_speed_m_s".into(), speed.into());
+    let lost = match (0..n).find(|&k| in_c(k)) {
+        Some(k0) => {
+            let k1 = (k0..n)
+                .find(|&k| phase.get(k).is_some_and(|p| *p == PHASE_LEAVE))
+                .unwrap_or(n);
+            let drift = (vec3(log, "est_", "_m", k0) - vec3(log, "true_", "_m", k0)).norm();
+            m.insert("estimate_error_at_first_contact_m".into(), drift.into());
+            (k0..k1).filter(|&k| !in_c(k)).count() as f64 * dt
+        }
+        None => f64::NAN,
+    };
+    m.insert("contact_lost_s".into(), lost.into());
+    let fits = col(log, "fit_count");
+    let err = col(log, "normal_error_rad");
+    let mut samples = Vec::new();
+    let mut last = 0.0;
+    for k in 0..n.min(fits.len()).min(err.len()) {
+        if fits[k] > last {
+            last = fits[k];
+            if err[k].is_finite() {
+                samples.push(err[k]);
+            }
+        }
+    }
+    m.insert("normal_error_rms_rad".into(), rms(&samples).into());
+    m.insert(
+        "max_normal_error_rad".into(),
+        samples.iter().copied().fold(f64::NAN, f64::max).into(),
+    );
+    m.insert("normal_error_samples".into(), (samples.len() as f64).into());
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A hand-made log: approach (rows 0-99), contact push with a 5-row bounce (100-149),
+    /// slide at 0.15 m/s (150-349), leave touching for 10 rows (350-399); a fit every 20
+    /// rows with errors alternating 0.01 and 0.03 rad, one of them without a true normal.
+    #[test]
+    fn tof_servoing_metrics_follow_their_definitions() {
+        #[rustfmt::skip]
+        let names = [
+            "time_s", "tip_x_m", "tip_y_m", "tip_z_m", "in_contact", "planner_phase", "fit_count",
+            "normal_error_rad", "est_x_m", "est_y_m", "est_z_m", "true_x_m", "true_y_m",
+            "true_z_m",
+        ];
+        let mut log = Log::new(names.iter().map(|s| (*s).to_string()).collect());
+        let dt = 0.01;
+        for k in 0..400usize {
+            let phase = match k {
+                0..100 => 1.0,
+                100..150 => 3.0,
+                150..350 => 4.0,
+                _ => 5.0,
+            };
+            let contact = (100..360).contains(&k) && !(105..110).contains(&k);
+            let x = 1.0 + 0.15 * dt * (k.clamp(150, 349) - 150) as f64;
+            let fit = (k / 20 + 1) as f64;
+            let err = match k / 20 {
+                3 => f64::NAN,
+                j if j % 2 == 0 => 0.01,
+                _ => 0.03,
+            };
+            #[rustfmt::skip]
+            log.push(&[
+                k as f64 * dt, x, 0.0, 4.0, f64::from(u8::from(contact)), phase, fit, err,
+                0.03, 0.04, 2.0, 0.0, 0.0, 2.0,
+            ]);
+        }
+        let mut m = Map::new();
+        tof_servoing_metrics(&log, dt, &mut m);
+        let get = |k: &str| m[k].as_f64().unwrap();
+        // 199 moving steps of 1.5 mm, all in contact and in the slide.
+        assert!((get("surface_path_length_m") - 199.0 * 0.0015).abs() < 1e-12);
+        assert!((get("slide_path_length_m") - 199.0 * 0.0015).abs() < 1e-12);
+        assert!((get("slide_contact_time_s") - 2.0).abs() < 1e-9);
+        assert!((get("mean_surface_speed_m_s") - 199.0 * 0.0015 / 2.0).abs() < 1e-12);
+        // The bounce: 5 rows out of contact after the first contact, before the leave.
+        assert!((get("contact_lost_s") - 0.05).abs() < 1e-9);
+        assert!((get("estimate_error_at_first_contact_m") - 0.05).abs() < 1e-12);
+        // 20 fits, one without a true normal: 10 of 0.01 and 9 of 0.03 rad.
+        assert_eq!(get("normal_error_samples"), 19.0);
+        let rms = ((10.0 * 0.01f64.powi(2) + 9.0 * 0.03f64.powi(2)) / 19.0).sqrt();
+        assert!((get("normal_error_rms_rad") - rms).abs() < 1e-12);
+        assert!((get("max_normal_error_rad") - 0.03).abs() < 1e-12);
+
+        // No contact at all: contact_lost_s is null, so a bound on it fails.
+        let mut quiet = Log::new(names.iter().map(|s| (*s).to_string()).collect());
+        quiet.push(&[0.0; 14]);
+        let mut m = Map::new();
+        tof_servoing_metrics(&quiet, dt, &mut m);
+        assert!(m["contact_lost_s"].is_null());
+        assert_eq!(m["surface_path_length_m"].as_f64(), Some(0.0));
     }
 }

@@ -205,7 +205,12 @@ mod tests {
         let mut log = Log::new(vec!["time_s".into(), "x".into(), "x_sp".into(), "c".into()]);
         for k in 0..200 {
             let t = k as f64 * 0.05;
-            log.push(&[t, t.sin(), 0.0, if (3.0..6.0).contains(&t) { 1.0 } else { 0.0 }]);
+            log.push(&[
+                t,
+                t.sin(),
+                0.0,
+                if (3.0..6.0).contains(&t) { 1.0 } else { 0.0 },
+            ]);
         }
         let dir = std::env::temp_dir().join(format!("omav-plot-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();

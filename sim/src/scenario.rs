@@ -201,6 +201,18 @@ pub struct SurfaceTask {
     pub slide_direction_tool: [f64; 2],
     /// Depth of the set point behind the surface, m.
     pub push_depth_m: f64,
+    /// Tool-tip goal of the approach, world frame, m: a point in front of the surface that
+    /// the start pose faces. `None`: the start tool tip (wait there for stable estimates).
+    pub approach_tool_goal_m: Option<[f64; 3]>,
+    /// Approach keeping the start attitude instead of levelling (the planner's
+    /// `phases.approach_keep_attitude`): a start that already faces a ceiling keeps the camera
+    /// on it; levelling would turn the 30 deg tool toward the floor.
+    pub approach_keep_attitude: bool,
+    /// Speed bound of the planner's tool-tip trajectories (approach, align, contact push,
+    /// leave), m/s; must exceed the slide speed. `None`: the planner's default (0.5 m/s).
+    /// The contact push is planned to a point behind the surface, so the tool meets the
+    /// surface near this speed.
+    pub max_speed_m_s: Option<f64>,
 }
 
 impl Default for SurfaceTask {
@@ -211,6 +223,9 @@ impl Default for SurfaceTask {
             slide_speed_m_s: 0.17,
             slide_direction_tool: [1.0, 0.0],
             push_depth_m: 0.1,
+            approach_tool_goal_m: None,
+            approach_keep_attitude: false,
+            max_speed_m_s: None,
         }
     }
 }
@@ -425,7 +440,10 @@ impl Scenario {
                     if arm < n && rotor >= self.vehicle.arms[arm].rotors.len() {
                         return Err(self.invalid(
                             &format!("faults[{k}].fault.rotor"),
-                            format!("arm {arm} has {} rotors", self.vehicle.arms[arm].rotors.len()),
+                            format!(
+                                "arm {arm} has {} rotors",
+                                self.vehicle.arms[arm].rotors.len()
+                            ),
                         ));
                     }
                     arm
@@ -440,15 +458,17 @@ impl Scenario {
             }
         }
         for (k, pull) in self.disturbances.pulls.iter().enumerate() {
-            if !(pull.start_s.is_finite() && pull.end_s.is_finite() && pull.end_s > pull.start_s)
-            {
+            if !(pull.start_s.is_finite() && pull.end_s.is_finite() && pull.end_s > pull.start_s) {
                 return Err(self.invalid(
                     &format!("disturbances.pulls[{k}]"),
                     "end_s must be after start_s",
                 ));
             }
             if pull.force_n.iter().any(|x| !x.is_finite()) {
-                return Err(self.invalid(&format!("disturbances.pulls[{k}].force_n"), "must be finite"));
+                return Err(self.invalid(
+                    &format!("disturbances.pulls[{k}].force_n"),
+                    "must be finite",
+                ));
             }
         }
         match &self.task {
@@ -466,23 +486,40 @@ impl Scenario {
                         ));
                     }
                     last = w.time_s;
-                    if w.position_m.iter().chain(&w.rpy_rad).any(|x| !x.is_finite()) {
+                    if w.position_m
+                        .iter()
+                        .chain(&w.rpy_rad)
+                        .any(|x| !x.is_finite())
+                    {
                         return Err(self.invalid(&format!("task.points[{k}]"), "must be finite"));
                     }
                 }
             }
             Task::Surface(s) => {
                 if !self.camera.enabled {
-                    return Err(self.invalid(
-                        "camera.enabled",
-                        "the surface task needs the ToF camera",
-                    ));
+                    return Err(
+                        self.invalid("camera.enabled", "the surface task needs the ToF camera")
+                    );
                 }
                 let d = s.slide_direction_tool;
                 if d[0].hypot(d[1]) <= 1e-6 || !d[0].is_finite() || !d[1].is_finite() {
                     return Err(self.invalid("task.slide_direction_tool", "must be non-zero"));
                 }
+                if let Some(v) = s.max_speed_m_s
+                    && !(v.is_finite() && v > s.slide_speed_m_s)
+                {
+                    return Err(self.invalid(
+                        "task.max_speed_m_s",
+                        format!("must be finite and above slide_speed_m_s, got {v}"),
+                    ));
+                }
+                if s.approach_tool_goal_m
+                    .is_some_and(|g| g.iter().any(|x| !x.is_finite()))
+                {
+                    return Err(self.invalid("task.approach_tool_goal_m", "must be finite"));
+                }
                 for (f, v) in [
+                    ("task.start_s", s.start_s),
                     ("task.slide_speed_m_s", s.slide_speed_m_s),
                     ("task.slide_duration_s", s.slide_duration_s),
                     ("task.push_depth_m", s.push_depth_m),
@@ -495,10 +532,7 @@ impl Scenario {
         }
         for (k, a) in self.assertions.iter().enumerate() {
             if a.max.is_none() && a.min.is_none() {
-                return Err(self.invalid(
-                    &format!("assertions[{k}]"),
-                    "give max, min or both",
-                ));
+                return Err(self.invalid(&format!("assertions[{k}]"), "give max, min or both"));
             }
         }
         Ok(())
@@ -714,14 +748,22 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("duration_s"), "{e}");
-        let bad_fault = format!("{ok}[[faults]]\ntime_s = 1.0\nfault = {{ kind = \"group_failed\", arm = 9 }}\n");
-        let e = Scenario::from_toml_str(&bad_fault, "t.toml").unwrap_err().to_string();
+        let bad_fault = format!(
+            "{ok}[[faults]]\ntime_s = 1.0\nfault = {{ kind = \"group_failed\", arm = 9 }}\n"
+        );
+        let e = Scenario::from_toml_str(&bad_fault, "t.toml")
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("faults[0].fault.arm"), "{e}");
         let bad_vehicle = format!("{ok}[vehicle]\nmass_kg = -2.0\n");
-        let e = Scenario::from_toml_str(&bad_vehicle, "t.toml").unwrap_err().to_string();
+        let e = Scenario::from_toml_str(&bad_vehicle, "t.toml")
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("mass_kg"), "{e}");
         let bad_assert = format!("{ok}[[assertions]]\nmetric = \"max_contact_force_n\"\n");
-        let e = Scenario::from_toml_str(&bad_assert, "t.toml").unwrap_err().to_string();
+        let e = Scenario::from_toml_str(&bad_assert, "t.toml")
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("assertions[0]"), "{e}");
     }
 }
