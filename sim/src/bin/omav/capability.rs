@@ -45,7 +45,11 @@ impl GroupSet {
 
 fn clip_disc(lat: f64, vert: f64, r: f64) -> (f64, f64) {
     let n = lat.hypot(vert);
-    if n <= r { (lat, vert) } else { (lat * r / n, vert * r / n) }
+    if n <= r {
+        (lat, vert)
+    } else {
+        (lat * r / n, vert * r / n)
+    }
 }
 
 fn onto_ray(lat: f64, vert: f64, angle: f64, r: f64) -> (f64, f64) {
@@ -105,7 +109,10 @@ fn residual(a: &DMatrix<f64>, lipschitz: f64, sets: &[GroupSet], w: &DVector<f64
 pub fn max_force_at_hover(v: &Vehicle, direction: [f64; 3]) -> f64 {
     let a_static = v.effectiveness_matrix();
     let a = DMatrix::from_iterator(6, a_static.ncols(), a_static.iter().copied());
-    let lipschitz = (&a * a.transpose()).symmetric_eigenvalues().max().max(1e-12);
+    let lipschitz = (&a * a.transpose())
+        .symmetric_eigenvalues()
+        .max()
+        .max(1e-12);
     let sets = group_sets(v);
     let d = Vector3::from(direction);
     let wrench = |s: f64| {
