@@ -112,18 +112,6 @@ pub struct RunResult {
     pub wall_time_s: f64,
 }
 
-/// The set point the task asks for now.
-fn setpoint_of(r: &Reference) -> Setpoint {
-    Setpoint {
-        position_m: r.position_m,
-        velocity_m_s: r.velocity_m_s,
-        acceleration_m_s2: r.acceleration_m_s2,
-        attitude: r.attitude,
-        angular_velocity_rad_s: r.angular_velocity_rad_s,
-        angular_acceleration_rad_s2: r.angular_acceleration_rad_s2,
-    }
-}
-
 /// The planner phase as a log number (see the module docs).
 #[must_use]
 pub fn phase_number(p: Phase) -> f64 {
@@ -141,12 +129,14 @@ pub fn phase_number(p: Phase) -> f64 {
 fn reference_of(sp: &SetPoint) -> Reference {
     let b = &sp.body;
     Reference {
-        position_m: b.position_w_m,
-        velocity_m_s: b.velocity_w_m_s,
-        acceleration_m_s2: b.acceleration_w_m_s2,
-        attitude: b.rotation_w,
-        angular_velocity_rad_s: b.angular_velocity_local_rad_s(),
-        angular_acceleration_rad_s2: b.angular_acceleration_local_rad_s2(),
+        setpoint: Setpoint {
+            position_m: b.position_w_m,
+            velocity_m_s: b.velocity_w_m_s,
+            acceleration_m_s2: b.acceleration_w_m_s2,
+            attitude: b.rotation_w,
+            angular_velocity_rad_s: b.angular_velocity_local_rad_s(),
+            angular_acceleration_rad_s2: b.angular_acceleration_local_rad_s2(),
+        },
         measuring: None,
     }
 }
@@ -527,7 +517,7 @@ pub fn run(scenario: &Scenario, base_dir: &Path, opts: &RunOptions) -> Result<Ru
                 Some(sv) => sv.update(t, &estimate, &(r_est * est_out.force), &reference),
                 None => trajectory.at(t),
             };
-            let out = controller.update(&state, &setpoint_of(&reference), &est_out);
+            let out = controller.update(&state, &reference.setpoint, &est_out);
             cmd = out.wrench;
             let w = cmd.to_vector();
             let info = allocator.allocate(&[w[0], w[1], w[2], w[3], w[4], w[5]], &mut alloc_out);
@@ -599,10 +589,11 @@ pub fn run(scenario: &Scenario, base_dir: &Path, opts: &RunOptions) -> Result<Ru
             let (tr, tp, ty) = rpy(&rt);
             let re = estimate.attitude.to_rotation_matrix().into_inner();
             let (er, ep, ey) = rpy(&re);
-            let (sr, sp, sy) = rpy(&reference.attitude);
+            let (sr, sp, sy) = rpy(&reference.setpoint.attitude);
             let qt = world.state.attitude;
-            let qs = quat_of(&reference.attitude);
-            let att_err = omav_model::so3::attitude_error_log(&reference.attitude, &rt).norm();
+            let qs = quat_of(&reference.setpoint.attitude);
+            let att_err =
+                omav_model::so3::attitude_error_log(&reference.setpoint.attitude, &rt).norm();
             let o = world.origin_position_m();
             let tip = world.tip_position_m();
             let ext = world.external_wrench_body().to_vector();
@@ -613,7 +604,7 @@ pub fn run(scenario: &Scenario, base_dir: &Path, opts: &RunOptions) -> Result<Ru
             let row = [
                 world.time_s, o.x, o.y, o.z, tr, tp, ty, qt.i, qt.j, qt.k, qt.w,
                 estimate.position_m.x, estimate.position_m.y, estimate.position_m.z, er, ep, ey,
-                reference.position_m.x, reference.position_m.y, reference.position_m.z, sr, sp, sy,
+                reference.setpoint.position_m.x, reference.setpoint.position_m.y, reference.setpoint.position_m.z, sr, sp, sy,
                 qs.i, qs.j, qs.k, qs.w, att_err, tip.x, tip.y, tip.z, ext[0], ext[1], ext[2],
                 ext[3], ext[4], ext[5], e[0], e[1], e[2], e[3], e[4], e[5], contact_n,
                 f64::from(u8::from(contact_n > 0.0)), sensor_reading.x, sensor_reading.y,

@@ -18,6 +18,7 @@ use crate::disturbance::Disturbances;
 use crate::environment::SurfaceConfig;
 use crate::sensors::{EstimationMode, ForceSensorConfig, StateSensorConfig};
 use crate::world::PhysicsConfig;
+pub use omav_impedance::Setpoint;
 
 /// What a scenario is an instance of: selects the kind-specific metrics.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
@@ -539,21 +540,12 @@ impl Scenario {
     }
 }
 
-/// The kinematic reference of the body at one time: pose, velocity and acceleration.
+/// The kinematic reference of the body at one time: the impedance controller's set point
+/// (pose, velocity and acceleration) and whether a measurement window is open.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Reference {
-    /// Body origin, world frame, m.
-    pub position_m: Vector3<f64>,
-    /// Velocity, world frame, m/s.
-    pub velocity_m_s: Vector3<f64>,
-    /// Acceleration, world frame, m/s^2.
-    pub acceleration_m_s2: Vector3<f64>,
-    /// Attitude `R_Wd`.
-    pub attitude: Matrix3<f64>,
-    /// Angular velocity in the desired frame, rad/s.
-    pub angular_velocity_rad_s: Vector3<f64>,
-    /// Angular acceleration in the desired frame, rad/s^2.
-    pub angular_acceleration_rad_s2: Vector3<f64>,
+    /// The set point of the body origin.
+    pub setpoint: Setpoint,
     /// Inside a waypoint marked `measure` (held at that waypoint).
     pub measuring: Option<usize>,
 }
@@ -577,7 +569,7 @@ pub struct WaypointTrajectory {
     frame: WaypointFrame,
     points: Vec<Waypoint>,
     tip_body_m: Vector3<f64>,
-    start: Reference,
+    start: Setpoint,
 }
 
 impl WaypointTrajectory {
@@ -594,15 +586,7 @@ impl WaypointTrajectory {
             frame,
             points,
             tip_body_m,
-            start: Reference {
-                position_m: start_position_m,
-                velocity_m_s: Vector3::zeros(),
-                acceleration_m_s2: Vector3::zeros(),
-                attitude: start_attitude,
-                angular_velocity_rad_s: Vector3::zeros(),
-                angular_acceleration_rad_s2: Vector3::zeros(),
-                measuring: None,
-            },
+            start: Setpoint::hold(start_position_m, start_attitude),
         }
     }
 
@@ -618,6 +602,10 @@ impl WaypointTrajectory {
     /// The reference at time `t` (s).
     #[must_use]
     pub fn at(&self, t: f64) -> Reference {
+        let still = |p: Vector3<f64>, r: Matrix3<f64>, measuring| Reference {
+            setpoint: Setpoint::hold(p, r),
+            measuring,
+        };
         // Segment k goes from waypoint k-1 (or the start pose) to waypoint k.
         let mut prev_t = 0.0;
         let mut prev = (self.start.position_m, self.start.attitude);
@@ -633,40 +621,31 @@ impl WaypointTrajectory {
                 let rel = omav_model::so3::log_so3(&(prev.1.transpose() * target.1));
                 let r = prev.1 * omav_model::so3::exp_so3(&(rel * s));
                 return Reference {
-                    position_m: prev.0 + dp * s,
-                    velocity_m_s: dp * ds,
-                    acceleration_m_s2: dp * dds,
-                    attitude: r,
-                    // exp(rel s) commutes with rel: the body rate is rel * ds.
-                    angular_velocity_rad_s: rel * ds,
-                    angular_acceleration_rad_s2: rel * dds,
+                    setpoint: Setpoint {
+                        position_m: prev.0 + dp * s,
+                        velocity_m_s: dp * ds,
+                        acceleration_m_s2: dp * dds,
+                        attitude: r,
+                        // exp(rel s) commutes with rel: the body rate is rel * ds.
+                        angular_velocity_rad_s: rel * ds,
+                        angular_acceleration_rad_s2: rel * dds,
+                    },
                     measuring: None,
                 };
             }
             prev_t = w.time_s;
             prev = target;
-            // Held at waypoint k until the next waypoint's segment starts: it is "measuring"
-            // only while the next segment has not begun moving, i.e. never in this model
-            // (segments move immediately); measurement windows are pairs of equal waypoints.
-            if w.measure {
-                if let Some(next) = self.points.get(k + 1) {
-                    if t < next.time_s && self.body_point(next).0 == target.0 {
-                        return Reference {
-                            position_m: target.0,
-                            attitude: target.1,
-                            measuring: Some(k),
-                            ..self.start
-                        };
-                    }
-                }
+            // A waypoint marked `measure` followed by one at the same place opens a
+            // measurement window: the set point holds still until the next waypoint's time.
+            if w.measure
+                && let Some(next) = self.points.get(k + 1)
+                && t < next.time_s
+                && self.body_point(next).0 == target.0
+            {
+                return still(target.0, target.1, Some(k));
             }
         }
-        Reference {
-            position_m: prev.0,
-            attitude: prev.1,
-            measuring: None,
-            ..self.start
-        }
+        still(prev.0, prev.1, None)
     }
 }
 
@@ -702,18 +681,19 @@ mod tests {
             Vector3::new(0.0, 0.0, 1.0),
             Matrix3::identity(),
         );
-        let r = traj.at(2.0);
+        let r = traj.at(2.0).setpoint;
         assert!((r.position_m - Vector3::new(1.0, 0.0, 1.0)).norm() < 1e-12);
         assert!(r.velocity_m_s.norm() < 1e-12);
-        let mid = traj.at(1.0);
+        let mid = traj.at(1.0).setpoint;
         // Peak speed of a minimum-jerk segment: 1.875 * distance / duration.
         assert!((mid.velocity_m_s.x - 1.875 * 1.0 / 2.0).abs() < 1e-12);
         assert!((mid.angular_velocity_rad_s.z - 1.875 * 0.5 / 2.0).abs() < 1e-12);
         // Velocity is the derivative of position.
         let h = 1e-6;
-        let fd = (traj.at(1.3 + h).position_m - traj.at(1.3 - h).position_m) / (2.0 * h);
-        assert!((fd - traj.at(1.3).velocity_m_s).norm() < 1e-6);
-        let end = traj.at(10.0);
+        let fd = (traj.at(1.3 + h).setpoint.position_m - traj.at(1.3 - h).setpoint.position_m)
+            / (2.0 * h);
+        assert!((fd - traj.at(1.3).setpoint.velocity_m_s).norm() < 1e-6);
+        let end = traj.at(10.0).setpoint;
         assert!((end.position_m - Vector3::new(1.0, 1.0, 1.0)).norm() < 1e-12);
     }
 
@@ -732,7 +712,7 @@ mod tests {
             Vector3::new(0.0, 0.0, 1.0),
             Matrix3::identity(),
         );
-        let r = traj.at(5.0);
+        let r = traj.at(5.0).setpoint;
         assert!((r.position_m + r.attitude * tip - Vector3::new(2.0, 0.0, 1.0)).norm() < 1e-12);
     }
 
