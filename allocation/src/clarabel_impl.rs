@@ -1,0 +1,297 @@
+//! `clarabel`: the reference problem as a second-order cone program, solved by Clarabel with
+//! tolerances of 1e-10, data updated in place: the ground truth the other strategies are
+//! measured against.
+//!
+//! Variables `y` (solver coordinates, see [`crate::problem`]); cost
+//! `1/2 y^T (A^T W A + lambda I) y - (A^T W w)^T y`; per group the cone
+//! `[f_max; y_i] in SOC(3)` (rows `[0; -I2]`, `b = [f_max, 0, 0]`), and, where the group has a
+//! wedge, two rows `n_hi . y_i <= 0`, `n_lo . y_i <= 0` (non-negative cone), rewritten every
+//! step (unused wedge rows become `0 <= 1`); a group without a servo has one row
+//! `-t <= 0` (its other coordinate has no column, so the optimum has it at zero).
+//!
+//! **Weaknesses**: an interior-point method: 10-20 iterations of a sparse LDL factorization
+//! per call, tens of microseconds, and it allocates once per solve (inside Clarabel). Its
+//! stopping rule can leave active cones about 1e-3 N inside their limit, so an exact method
+//! may beat its objective by about 1e-4 relative. The output is projected onto the sets to
+//! remove the last rounding-level infeasibility.
+
+use crate::problem::{ReferenceProblem, SetKind};
+use crate::{AllocError, AllocationInfo, AllocationOutput, Allocator, AllocatorSettings, Status};
+use alloc::string::ToString;
+use alloc::vec;
+use alloc::vec::Vec;
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{
+    DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
+};
+use omav_model::Vehicle;
+
+/// Constraint rows of one group.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Rows {
+    Soc,
+    SocWedge,
+    SocRay,
+}
+
+/// The Clarabel allocator (see the module docs).
+pub struct Clarabel {
+    problem: ReferenceProblem,
+    revision: u64,
+    solver: DefaultSolver<f64>,
+    rows: Vec<Rows>,
+    /// First constraint row of each group.
+    row_start: Vec<usize>,
+    /// Indices into `a_values` of a group's four wedge entries
+    /// `[(hi, lat), (lo, lat), (hi, vert), (lo, vert)]`.
+    wedge_idx: Vec<[usize; 4]>,
+    p_values: Vec<f64>,
+    q: Vec<f64>,
+    a_values: Vec<f64>,
+    b: Vec<f64>,
+    y: Vec<f64>,
+}
+
+impl core::fmt::Debug for Clarabel {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.debug_struct("Clarabel")
+            .field("groups", &self.problem.group_count())
+            .field("rows", &self.rows)
+            .finish_non_exhaustive()
+    }
+}
+
+fn backend(e: impl ToString) -> AllocError {
+    AllocError::Backend {
+        backend: "clarabel",
+        message: e.to_string(),
+    }
+}
+
+/// Upper triangle of `A^T W A + lambda I` in column order.
+fn hessian_values(p: &ReferenceProblem, out: &mut [f64]) {
+    let m = p.cols.len();
+    let mut k = 0;
+    for j in 0..m {
+        for i in 0..=j {
+            let mut h = 0.0;
+            for r in 0..6 {
+                h += p.cols[i][r] * p.w[r] * p.cols[j][r];
+            }
+            if i == j {
+                h += p.lambda;
+            }
+            out[k] = h;
+            k += 1;
+        }
+    }
+}
+
+impl Clarabel {
+    fn update_step(&mut self, w: &[f64; 6]) -> Result<(), AllocError> {
+        let p = &self.problem;
+        if self.revision != p.revision {
+            hessian_values(p, &mut self.p_values);
+            self.solver.update_P(&self.p_values).map_err(backend)?;
+            self.revision = p.revision;
+        }
+        for (j, c) in p.cols.iter().enumerate() {
+            self.q[j] = -(0..6).map(|r| c[r] * p.w[r] * w[r]).sum::<f64>();
+        }
+        for i in 0..p.group_count() {
+            let set = p.set(i);
+            let base = self.row_start[i];
+            // A failed group has no columns: keep its cone open, its optimum is zero.
+            self.b[base] = if set.r > 0.0 { set.r } else { 1.0 };
+            if self.rows[i] == Rows::SocWedge {
+                let idx = self.wedge_idx[i];
+                let (nh, nl, bb) = match set.kind {
+                    SetKind::Wedge => (set.n_hi, set.n_lo, 0.0),
+                    SetKind::Ray => {
+                        let n = [set.c[1], -set.c[0]];
+                        (n, [-n[0], -n[1]], 0.0)
+                    }
+                    _ => ([0.0; 2], [0.0; 2], 1.0),
+                };
+                self.a_values[idx[0]] = nh[0];
+                self.a_values[idx[1]] = nl[0];
+                self.a_values[idx[2]] = nh[1];
+                self.a_values[idx[3]] = nl[1];
+                self.b[base + 3] = bb;
+                self.b[base + 4] = bb;
+            }
+        }
+        self.solver.update_q(&self.q).map_err(backend)?;
+        self.solver.update_b(&self.b).map_err(backend)?;
+        if self.rows.contains(&Rows::SocWedge) {
+            self.solver.update_A(&self.a_values).map_err(backend)?;
+        }
+        Ok(())
+    }
+}
+
+impl Allocator for Clarabel {
+    fn new(vehicle: &Vehicle, settings: &AllocatorSettings) -> Result<Self, AllocError> {
+        let mut problem = ReferenceProblem::new(vehicle, settings)?;
+        problem.prepare_step();
+        let n = problem.group_count();
+        let m = 2 * n;
+        let dt = settings.dt_s;
+        let rows: Vec<Rows> = vehicle
+            .arms
+            .iter()
+            .map(|a| {
+                if a.is_fixed_tilt() {
+                    Rows::SocRay
+                } else if !a.is_unlimited_tilt()
+                    || (dt > 0.0 && a.tilt_rate_max_rad_s * dt < core::f64::consts::PI)
+                {
+                    Rows::SocWedge
+                } else {
+                    Rows::Soc
+                }
+            })
+            .collect();
+        let mut row_start = Vec::with_capacity(n);
+        let mut cones = Vec::new();
+        let mut nrows = 0;
+        for r in &rows {
+            row_start.push(nrows);
+            cones.push(SupportedConeT::SecondOrderConeT(3));
+            nrows += 3;
+            match r {
+                Rows::Soc => {}
+                Rows::SocWedge => {
+                    cones.push(SupportedConeT::NonnegativeConeT(2));
+                    nrows += 2;
+                }
+                Rows::SocRay => {
+                    cones.push(SupportedConeT::NonnegativeConeT(1));
+                    nrows += 1;
+                }
+            }
+        }
+        // A in CSC, column by column (each column touches its own group's rows only).
+        let mut colptr = vec![0];
+        let mut rowval = Vec::new();
+        let mut a_values = Vec::new();
+        let mut wedge_idx = vec![[0usize; 4]; n];
+        for i in 0..n {
+            let base = row_start[i];
+            for k in 0..2 {
+                rowval.push(base + 1 + k);
+                a_values.push(-1.0);
+                match rows[i] {
+                    Rows::Soc => {}
+                    Rows::SocWedge => {
+                        wedge_idx[i][2 * k] = a_values.len();
+                        rowval.push(base + 3);
+                        a_values.push(0.0);
+                        wedge_idx[i][2 * k + 1] = a_values.len();
+                        rowval.push(base + 4);
+                        a_values.push(0.0);
+                    }
+                    Rows::SocRay => {
+                        if k == 1 {
+                            rowval.push(base + 3);
+                            a_values.push(-1.0);
+                        }
+                    }
+                }
+                colptr.push(rowval.len());
+            }
+        }
+        let a = CscMatrix::new(nrows, m, colptr, rowval, a_values.clone());
+        // Dense upper triangle of P.
+        let mut p_colptr = vec![0];
+        let mut p_rowval = Vec::new();
+        for j in 0..m {
+            for i in 0..=j {
+                p_rowval.push(i);
+            }
+            p_colptr.push(p_rowval.len());
+        }
+        let mut p_values = vec![0.0; p_rowval.len()];
+        hessian_values(&problem, &mut p_values);
+        let pm = CscMatrix::new(m, m, p_colptr, p_rowval, p_values.clone());
+        let mut b = vec![0.0; nrows];
+        for i in 0..n {
+            b[row_start[i]] = 1.0;
+            if rows[i] == Rows::SocWedge {
+                b[row_start[i] + 3] = 1.0;
+                b[row_start[i] + 4] = 1.0;
+            }
+        }
+        let q = vec![0.0; m];
+        let cs = DefaultSettingsBuilder::default()
+            .verbose(false)
+            .presolve_enable(false)
+            .input_sparse_dropzeros(false)
+            .tol_gap_abs(1e-10)
+            .tol_gap_rel(1e-10)
+            .tol_feas(1e-10)
+            .tol_ktratio(1e-8)
+            .max_iter(200)
+            .build()
+            .map_err(backend)?;
+        let solver = DefaultSolver::new(&pm, &q, &a, &b, &cones, cs).map_err(backend)?;
+        Ok(Self {
+            revision: problem.revision,
+            problem,
+            solver,
+            rows,
+            row_start,
+            wedge_idx,
+            p_values,
+            q,
+            a_values,
+            b,
+            y: vec![0.0; m],
+        })
+    }
+
+    fn name(&self) -> &'static str {
+        "clarabel"
+    }
+
+    fn allocate(&mut self, wrench: &[f64; 6], out: &mut AllocationOutput) -> AllocationInfo {
+        if let Some(info) = crate::reject(&self.problem, wrench, out) {
+            return info;
+        }
+        self.problem.prepare_step();
+        self.problem.unconstrained(wrench, &mut self.y);
+        let active = !self.problem.feasible(&self.y);
+        let mut status = match self.update_step(wrench) {
+            Ok(()) => {
+                self.solver.solve();
+                match self.solver.solution.status {
+                    SolverStatus::Solved | SolverStatus::AlmostSolved => Status::Solved,
+                    SolverStatus::MaxIterations | SolverStatus::MaxTime => Status::MaxIterations,
+                    _ => Status::Numerical,
+                }
+            }
+            Err(_) => Status::Numerical,
+        };
+        let iterations = self.solver.solution.iterations;
+        if status != Status::Numerical {
+            self.y.copy_from_slice(&self.solver.solution.x);
+            if !self.y.iter().all(|v| v.is_finite()) {
+                status = Status::Numerical;
+            }
+        }
+        if status == Status::Numerical {
+            self.problem.unconstrained(wrench, &mut self.y);
+        }
+        self.problem.project_all(&mut self.y);
+        self.problem
+            .finish(wrench, &self.y, out, status, iterations, active)
+    }
+
+    fn problem(&self) -> &ReferenceProblem {
+        &self.problem
+    }
+
+    fn problem_mut(&mut self) -> &mut ReferenceProblem {
+        &mut self.problem
+    }
+}

@@ -1,0 +1,151 @@
+//! Fixed-size 6 x 6 symmetric algebra on the stack: just what the allocators need, unrolled by
+//! the compiler (nalgebra's generic code is no faster at this size and this keeps the hot path
+//! free of trait machinery).
+
+use omav_model::math::sqrt;
+
+/// A 6-vector.
+pub type Vec6 = [f64; 6];
+
+/// A dense 6 x 6 matrix; symmetric users fill and read the lower triangle only.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Mat6 {
+    /// Rows.
+    pub m: [[f64; 6]; 6],
+}
+
+/// The Cholesky factor `L` (lower triangular, `S = L L^T`) with inverted diagonal.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Chol6 {
+    l: [[f64; 6]; 6],
+    inv_diag: [f64; 6],
+}
+
+impl Mat6 {
+    /// The zero matrix.
+    #[must_use]
+    pub const fn zero() -> Self {
+        Self { m: [[0.0; 6]; 6] }
+    }
+
+    /// Lower triangle `+= s a a^T`.
+    #[inline]
+    pub fn add_outer(&mut self, a: &Vec6, s: f64) {
+        for i in 0..6 {
+            let ai = s * a[i];
+            for j in 0..=i {
+                self.m[i][j] += ai * a[j];
+            }
+        }
+    }
+
+    /// Lower triangle `+= s B` for another lower triangle.
+    #[inline]
+    pub fn add_scaled(&mut self, b: &Mat6, s: f64) {
+        for i in 0..6 {
+            for j in 0..=i {
+                self.m[i][j] += s * b.m[i][j];
+            }
+        }
+    }
+
+    /// Cholesky factorization of the symmetric matrix stored in the lower triangle; `None`
+    /// when a pivot is not positive (or not finite).
+    #[inline]
+    #[must_use]
+    pub fn cholesky(&self) -> Option<Chol6> {
+        let mut l = [[0.0; 6]; 6];
+        let mut inv_diag = [0.0; 6];
+        for j in 0..6 {
+            let mut d = self.m[j][j];
+            for k in 0..j {
+                d -= l[j][k] * l[j][k];
+            }
+            // Written so NaN fails too.
+            if !(d > 0.0) || !d.is_finite() {
+                return None;
+            }
+            let ljj = sqrt(d);
+            l[j][j] = ljj;
+            let inv = 1.0 / ljj;
+            inv_diag[j] = inv;
+            for i in j + 1..6 {
+                let mut s = self.m[i][j];
+                for k in 0..j {
+                    s -= l[i][k] * l[j][k];
+                }
+                l[i][j] = s * inv;
+            }
+        }
+        Some(Chol6 { l, inv_diag })
+    }
+}
+
+impl Chol6 {
+    /// Solves `S x = b`.
+    #[inline]
+    #[must_use]
+    pub fn solve(&self, b: &Vec6) -> Vec6 {
+        let mut y = [0.0; 6];
+        for i in 0..6 {
+            let mut s = b[i];
+            for k in 0..i {
+                s -= self.l[i][k] * y[k];
+            }
+            y[i] = s * self.inv_diag[i];
+        }
+        let mut x = [0.0; 6];
+        for i in (0..6).rev() {
+            let mut s = y[i];
+            for k in i + 1..6 {
+                s -= self.l[k][i] * x[k];
+            }
+            x[i] = s * self.inv_diag[i];
+        }
+        x
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn cholesky_solves_a_spd_system() {
+        let mut s = Mat6::zero();
+        let vs = [
+            [1.0, 2.0, 0.0, 0.5, -1.0, 0.3],
+            [0.0, 1.0, 3.0, -0.5, 0.2, 0.1],
+            [2.0, 0.0, 1.0, 0.0, 0.7, -0.4],
+        ];
+        for v in &vs {
+            s.add_outer(v, 1.0);
+        }
+        for k in 0..6 {
+            s.m[k][k] += 0.1;
+        }
+        let b = [1.0, -2.0, 0.5, 3.0, 0.0, -1.0];
+        let x = s.cholesky().unwrap().solve(&b);
+        for i in 0..6 {
+            let mut r = 0.0;
+            for j in 0..6 {
+                let sij = if j <= i { s.m[i][j] } else { s.m[j][i] };
+                r += sij * x[j];
+            }
+            assert!((r - b[i]).abs() < 1e-12, "row {i}: {r} vs {}", b[i]);
+        }
+    }
+
+    #[test]
+    fn cholesky_rejects_indefinite_and_nan() {
+        let mut s = Mat6::zero();
+        s.add_outer(&[1.0, 0.0, 0.0, 0.0, 0.0, 0.0], 1.0);
+        assert!(s.cholesky().is_none());
+        let mut t = Mat6::zero();
+        for k in 0..6 {
+            t.m[k][k] = 1.0;
+        }
+        t.m[3][3] = f64::NAN;
+        assert!(t.cholesky().is_none());
+    }
+}

@@ -1,0 +1,1054 @@
+//! The reference problem shared by every strategy: effectiveness columns in solver
+//! coordinates, the per-step feasible set of each group (disc, wedge, ray or the origin), the
+//! projection onto it, the objective, and the conversion of a solution into tilts and rotor
+//! speeds.
+//!
+//! # Solver coordinates
+//! Each group has a 2-vector `y_i`. For a group with a servo `y_i = x_i = [lateral, vertical]`.
+//! For a group without a servo (fixed tilt `a0`) `y_i` is `x_i` rotated so that the thrust ray
+//! is `[0, 1]` and the column of the other coordinate is zeroed: the unconstrained optimum then
+//! lies on the ray's line exactly, and the common case (ray not active) keeps the fast path.
+//! A failed group has both columns zeroed and the set `{0}`.
+
+use crate::fastmath::atan2;
+use crate::linalg::{Mat6, Vec6};
+use crate::{
+    AllocError, AllocationInfo, AllocationOutput, AllocatorSettings, PriorityMode, Status,
+};
+use alloc::vec;
+use alloc::vec::Vec;
+use core::f64::consts::{FRAC_PI_2, PI, TAU};
+use omav_model::Vehicle;
+use omav_model::math::{sin_cos, sqrt};
+
+/// Force below which a group's direction is treated as undefined: its tilt stays put, N.
+pub const FORCE_EPSILON_N: f64 = 1e-6;
+
+/// Shape of a group's feasible set in one step.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SetKind {
+    /// The disc `|y| <= r`.
+    Disc,
+    /// The disc cut by a wedge of at most a half turn.
+    Wedge,
+    /// A segment `t c`, `0 <= t <= r` (a group without a servo).
+    Ray,
+    /// The origin only (failed group).
+    Zero,
+}
+
+/// The feasible set of one group in one step, in solver coordinates.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GroupSet {
+    /// Shape.
+    pub kind: SetKind,
+    /// Radius `f_max`, N.
+    pub r: f64,
+    /// Centre direction of a wedge, or the direction of a ray.
+    pub c: [f64; 2],
+    /// Unit direction of the wedge edge at the lowest tilt.
+    pub d_lo: [f64; 2],
+    /// Unit direction of the wedge edge at the highest tilt.
+    pub d_hi: [f64; 2],
+    /// Outward normal of the lowest edge.
+    pub n_lo: [f64; 2],
+    /// Outward normal of the highest edge.
+    pub n_hi: [f64; 2],
+}
+
+/// The derivative of the projection onto a [`GroupSet`] at a point (symmetric, PSD).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Jacobian {
+    /// Inside: the identity.
+    Identity,
+    /// Projected radially onto the arc: `rho (I - e e^T)`, `rho = r / |v|`.
+    Arc {
+        /// `r / |v|`.
+        rho: f64,
+        /// Unit direction `e = v / |v|`.
+        e: [f64; 2],
+    },
+    /// Projected onto the open part of an edge or ray: `d d^T`.
+    Edge {
+        /// Unit edge direction.
+        d: [f64; 2],
+    },
+    /// Projected onto a vertex (origin or a corner): zero.
+    Zero,
+}
+
+#[inline]
+fn dot(a: [f64; 2], b: [f64; 2]) -> f64 {
+    a[0] * b[0] + a[1] * b[1]
+}
+
+/// Unit direction of tilt `a`: `[sin a, cos a]` (lateral, vertical).
+#[inline]
+fn dir(a: f64) -> [f64; 2] {
+    let (s, c) = sin_cos(a);
+    [s, c]
+}
+
+/// Rotates a direction by `+delta` given `(cos delta, sin delta)`.
+#[inline]
+fn rotate(d: [f64; 2], cs: (f64, f64)) -> [f64; 2] {
+    let (c, s) = cs;
+    [d[0] * c + d[1] * s, d[1] * c - d[0] * s]
+}
+
+impl GroupSet {
+    /// The origin only.
+    #[must_use]
+    pub const fn zero() -> Self {
+        Self {
+            kind: SetKind::Zero,
+            r: 0.0,
+            c: [0.0, 1.0],
+            d_lo: [0.0, 1.0],
+            d_hi: [0.0, 1.0],
+            n_lo: [0.0, 0.0],
+            n_hi: [0.0, 0.0],
+        }
+    }
+
+    fn disc(r: f64) -> Self {
+        Self {
+            kind: SetKind::Disc,
+            r,
+            ..Self::zero()
+        }
+    }
+
+    fn ray(r: f64, c: [f64; 2]) -> Self {
+        Self {
+            kind: SetKind::Ray,
+            r,
+            c,
+            d_lo: c,
+            d_hi: c,
+            ..Self::zero()
+        }
+    }
+
+    /// Wedge from edge directions; `c` is the bisector. The angle from `d_lo` to `d_hi` must be
+    /// in `(0, pi]`.
+    fn wedge(r: f64, c: [f64; 2], d_lo: [f64; 2], d_hi: [f64; 2]) -> Self {
+        Self {
+            kind: SetKind::Wedge,
+            r,
+            c,
+            d_lo,
+            d_hi,
+            // n_hi = d(hi + pi/2), n_lo = d(lo - pi/2).
+            n_hi: [d_hi[1], -d_hi[0]],
+            n_lo: [-d_lo[1], d_lo[0]],
+        }
+    }
+
+    /// True when `y` lies in the set (exact comparison, no tolerance).
+    #[inline]
+    #[must_use]
+    pub fn contains(&self, y: [f64; 2]) -> bool {
+        let n2 = dot(y, y);
+        match self.kind {
+            SetKind::Disc => n2 <= self.r * self.r,
+            SetKind::Wedge => {
+                n2 <= self.r * self.r
+                    && dot(y, self.n_hi) <= 0.0
+                    && dot(y, self.n_lo) <= 0.0
+                    && dot(y, self.c) >= 0.0
+            }
+            SetKind::Ray => {
+                // Solver coordinates put the ray on [0, 1] exactly.
+                let t = dot(y, self.c);
+                let off = y[0] * self.c[1] - y[1] * self.c[0];
+                off == 0.0 && t >= 0.0 && t <= self.r
+            }
+            SetKind::Zero => y[0] == 0.0 && y[1] == 0.0,
+        }
+    }
+
+    #[inline]
+    fn radial(&self, v: [f64; 2]) -> ([f64; 2], Jacobian) {
+        let n2 = dot(v, v);
+        if n2 <= self.r * self.r {
+            (v, Jacobian::Identity)
+        } else {
+            let n = sqrt(n2);
+            let rho = self.r / n;
+            (
+                [v[0] * rho, v[1] * rho],
+                Jacobian::Arc {
+                    rho,
+                    e: [v[0] / n, v[1] / n],
+                },
+            )
+        }
+    }
+
+    #[inline]
+    fn edge(&self, d: [f64; 2], t: f64) -> ([f64; 2], Jacobian) {
+        if t <= 0.0 {
+            ([0.0, 0.0], Jacobian::Zero)
+        } else if t < self.r {
+            ([d[0] * t, d[1] * t], Jacobian::Edge { d })
+        } else {
+            ([d[0] * self.r, d[1] * self.r], Jacobian::Zero)
+        }
+    }
+
+    /// Euclidean projection of `v` onto the set and the derivative of the projection there.
+    #[inline]
+    #[must_use]
+    pub fn project(&self, v: [f64; 2]) -> ([f64; 2], Jacobian) {
+        match self.kind {
+            SetKind::Disc => self.radial(v),
+            SetKind::Ray => self.edge(self.c, dot(v, self.c)),
+            SetKind::Zero => ([0.0, 0.0], Jacobian::Zero),
+            SetKind::Wedge => {
+                let ph = dot(v, self.n_hi);
+                let pl = dot(v, self.n_lo);
+                if ph <= 0.0 && pl <= 0.0 && dot(v, self.c) >= 0.0 {
+                    self.radial(v)
+                } else {
+                    let th = dot(v, self.d_hi);
+                    if ph > 0.0 && th > 0.0 {
+                        return self.edge(self.d_hi, th);
+                    }
+                    let tl = dot(v, self.d_lo);
+                    if pl > 0.0 && tl > 0.0 {
+                        return self.edge(self.d_lo, tl);
+                    }
+                    ([0.0, 0.0], Jacobian::Zero)
+                }
+            }
+        }
+    }
+
+    /// Distance from `y` to the set, N.
+    #[must_use]
+    pub fn distance(&self, y: [f64; 2]) -> f64 {
+        let (p, _) = self.project(y);
+        let d = [y[0] - p[0], y[1] - p[1]];
+        sqrt(dot(d, d))
+    }
+}
+
+/// Projection of `q` onto the tangent cone of `set` at `y` (boundary pieces within
+/// `1e-9 r`).
+fn tangent_projection(set: &GroupSet, y: [f64; 2], q: [f64; 2]) -> [f64; 2] {
+    let tol = 1e-9 * set.r;
+    let ny = sqrt(dot(y, y));
+    // Active half-planes {d : d . a <= 0} with their outward normals a.
+    let mut normals = [[0.0; 2]; 3];
+    let mut count = 0;
+    let at_origin = ny <= tol;
+    match set.kind {
+        SetKind::Zero => return [0.0, 0.0],
+        SetKind::Ray => {
+            // Solver coordinates keep the ray on c; the tangent cone is a line or a ray.
+            let t = dot(y, set.c);
+            let along = dot(q, set.c);
+            let keep = if t >= set.r - tol {
+                along.min(0.0)
+            } else if t <= tol {
+                along.max(0.0)
+            } else {
+                along
+            };
+            return [set.c[0] * keep, set.c[1] * keep];
+        }
+        SetKind::Disc | SetKind::Wedge => {
+            if !at_origin && ny >= set.r - tol {
+                normals[count] = [y[0] / ny, y[1] / ny];
+                count += 1;
+            }
+            if set.kind == SetKind::Wedge {
+                if at_origin {
+                    // The tangent cone at the apex is the wedge itself.
+                    let cone = GroupSet {
+                        r: f64::INFINITY,
+                        ..*set
+                    };
+                    return cone.project(q).0;
+                }
+                if dot(y, set.n_hi) >= -tol {
+                    normals[count] = set.n_hi;
+                    count += 1;
+                }
+                if dot(y, set.n_lo) >= -tol {
+                    normals[count] = set.n_lo;
+                    count += 1;
+                }
+            }
+        }
+    }
+    // Projection onto the intersection of `count` half-planes through 0 (2D): q itself if
+    // inside, else the best of the projections onto each boundary line that lie inside, else 0.
+    let inside = |d: [f64; 2]| {
+        normals[..count]
+            .iter()
+            .all(|a| dot(d, *a) <= 1e-15 * (1.0 + dot(d, d)))
+    };
+    if inside(q) {
+        return q;
+    }
+    let mut best = [0.0, 0.0];
+    let mut best_d = dot(q, q);
+    for a in &normals[..count] {
+        let s = dot(q, *a);
+        let p = [q[0] - s * a[0], q[1] - s * a[1]];
+        let d = [q[0] - p[0], q[1] - p[1]];
+        if inside(p) && dot(d, d) < best_d {
+            best = p;
+            best_d = dot(d, d);
+        }
+    }
+    best
+}
+
+/// How a group's tilt may move.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum TiltKind {
+    /// No servo: `tilt_min_rad == tilt_max_rad`.
+    Fixed,
+    /// A full turn or more of range: the servo turns freely, angles are continuous, unbounded.
+    Free,
+    /// End stops at `tilt_min_rad` and `tilt_max_rad`.
+    Limited,
+}
+
+/// Static and run-time data of one rotor group.
+#[derive(Debug, Clone)]
+struct Group {
+    position: [f64; 3],
+    lateral: [f64; 3],
+    vertical: [f64; 3],
+    tilt: TiltKind,
+    tilt_min: f64,
+    tilt_max: f64,
+    rate: f64,
+    /// `(cos h, sin h)` of the step's rate half-width `h = rate dt` (when `h <= pi/2`).
+    rate_cs: (f64, f64),
+    /// Direction of the fixed tilt (fixed groups), physical coordinates.
+    fixed_dir: [f64; 2],
+    /// First rotor index in the flat rotor arrays, and the count.
+    rotor_start: usize,
+    rotor_count: usize,
+    failed: bool,
+    /// Derived on reconfiguration: sum of alive thrust coefficients, N/(rad/s)^2.
+    k_alive: f64,
+    /// Derived: largest force of the alive rotors, N.
+    r: f64,
+}
+
+/// The reference problem of one vehicle, with its per-step sets and tilt state.
+///
+/// Built once by every strategy; the per-step parts are overwritten in place.
+#[derive(Debug, Clone)]
+pub struct ReferenceProblem {
+    n: usize,
+    groups: Vec<Group>,
+    rotor_k: Vec<f64>,
+    rotor_drag: Vec<f64>,
+    rotor_min: Vec<f64>,
+    rotor_max: Vec<f64>,
+    rotor_failed: Vec<bool>,
+    /// Physical columns `A[:, j]` (rotor faults accounted, failed groups zero), 2n.
+    pub(crate) cols_phys: Vec<Vec6>,
+    /// Solver-coordinate columns, 2n.
+    pub(crate) cols: Vec<Vec6>,
+    /// Unconstrained solution map `P = A^T (A A^T + lambda W^-1)^-1`, rows of 6, 2n.
+    pub(crate) p_rows: Vec<Vec6>,
+    /// Diagonal of W.
+    pub(crate) w: Vec6,
+    /// Diagonal of W^-1.
+    pub(crate) w_inv: Vec6,
+    /// lambda.
+    pub(crate) lambda: f64,
+    dt: f64,
+    saturation_tolerance: f64,
+    /// This step's sets, solver coordinates.
+    pub(crate) sets: Vec<GroupSet>,
+    prev_tilt: Vec<f64>,
+    prev_dir: Vec<[f64; 2]>,
+    /// Bumped on every reconfiguration, so strategies refresh their factorizations.
+    pub(crate) revision: u64,
+}
+
+fn cross3(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
+}
+
+fn check_setting(field: &'static str, v: f64, positive: bool) -> Result<(), AllocError> {
+    if !v.is_finite() {
+        return Err(AllocError::InvalidSetting {
+            field,
+            reason: "must be finite",
+            value: v,
+        });
+    }
+    if v < 0.0 || (positive && v == 0.0) {
+        return Err(AllocError::InvalidSetting {
+            field,
+            reason: if positive {
+                "must be > 0"
+            } else {
+                "must be >= 0"
+            },
+            value: v,
+        });
+    }
+    Ok(())
+}
+
+impl ReferenceProblem {
+    /// Validates the vehicle and settings and builds the problem.
+    ///
+    /// # Errors
+    /// [`AllocError::Vehicle`] for an invalid vehicle, [`AllocError::InvalidSetting`] for a bad
+    /// setting, [`AllocError::RankDeficient`] when `lambda = 0` and `A` has rank below 6.
+    pub fn new(vehicle: &Vehicle, settings: &AllocatorSettings) -> Result<Self, AllocError> {
+        vehicle.validate()?;
+        check_setting("dt_s", settings.dt_s, false)?;
+        check_setting("saturation_tolerance", settings.saturation_tolerance, true)?;
+        check_setting(
+            "torque_priority_factor",
+            settings.torque_priority_factor,
+            true,
+        )?;
+        let n = vehicle.group_count();
+        let mut groups = Vec::with_capacity(n);
+        let (mut rotor_k, mut rotor_drag, mut rotor_min, mut rotor_max) =
+            (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+        for arm in &vehicle.arms {
+            let tilt = if arm.is_fixed_tilt() {
+                TiltKind::Fixed
+            } else if arm.is_unlimited_tilt() {
+                TiltKind::Free
+            } else {
+                TiltKind::Limited
+            };
+            let h = arm.tilt_rate_max_rad_s * settings.dt_s;
+            let (s, c) = sin_cos(h.min(FRAC_PI_2));
+            let e = arm.tilt_axis();
+            let z = arm.vertical_axis();
+            let l = e.cross(&z);
+            groups.push(Group {
+                position: arm.position_m,
+                lateral: [l.x, l.y, l.z],
+                vertical: [z.x, z.y, z.z],
+                tilt,
+                tilt_min: arm.tilt_min_rad,
+                tilt_max: arm.tilt_max_rad,
+                rate: arm.tilt_rate_max_rad_s,
+                rate_cs: (c, s),
+                fixed_dir: dir(arm.tilt_min_rad),
+                rotor_start: rotor_k.len(),
+                rotor_count: arm.rotors.len(),
+                failed: false,
+                k_alive: 0.0,
+                r: 0.0,
+            });
+            for rot in &arm.rotors {
+                rotor_k.push(rot.thrust_coefficient);
+                rotor_drag.push(rot.drag_sign * rot.drag_coefficient);
+                rotor_min.push(rot.speed_min_rad_s);
+                rotor_max.push(rot.speed_max_rad_s);
+            }
+        }
+        let mut w = [0.0; 6];
+        for (k, wk) in w.iter_mut().enumerate() {
+            *wk = vehicle.allocation.wrench_weights[k];
+            if k >= 3 && settings.priority == PriorityMode::TorqueFirst {
+                *wk *= settings.torque_priority_factor;
+            }
+        }
+        let w_inv = w.map(|x| 1.0 / x);
+        let rotors = rotor_k.len();
+        let mut p = Self {
+            n,
+            groups,
+            rotor_failed: vec![false; rotors],
+            rotor_k,
+            rotor_drag,
+            rotor_min,
+            rotor_max,
+            cols_phys: vec![[0.0; 6]; 2 * n],
+            cols: vec![[0.0; 6]; 2 * n],
+            p_rows: vec![[0.0; 6]; 2 * n],
+            w,
+            w_inv,
+            lambda: vehicle.allocation.regularization,
+            dt: settings.dt_s,
+            saturation_tolerance: settings.saturation_tolerance,
+            sets: vec![GroupSet::zero(); n],
+            prev_tilt: vec![0.0; n],
+            prev_dir: vec![[0.0, 1.0]; n],
+            revision: 0,
+        };
+        for i in 0..n {
+            let g = &p.groups[i];
+            let a0 = 0.0_f64.clamp(g.tilt_min, g.tilt_max);
+            p.prev_tilt[i] = a0;
+            p.prev_dir[i] = dir(a0);
+        }
+        p.refresh()?;
+        Ok(p)
+    }
+
+    /// Recomputes the columns, limits and the unconstrained map after a fault change.
+    /// Allocation-free.
+    fn refresh(&mut self) -> Result<(), AllocError> {
+        for i in 0..self.n {
+            let g = &mut self.groups[i];
+            let range = g.rotor_start..g.rotor_start + g.rotor_count;
+            let mut k = 0.0;
+            let mut drag = 0.0;
+            let mut fmax = 0.0;
+            for j in range {
+                if !self.rotor_failed[j] {
+                    k += self.rotor_k[j];
+                    drag += self.rotor_drag[j];
+                    fmax += self.rotor_k[j] * self.rotor_max[j] * self.rotor_max[j];
+                }
+            }
+            let dead = g.failed || k == 0.0;
+            g.k_alive = if dead { 0.0 } else { k };
+            g.r = if dead { 0.0 } else { fmax };
+            let kappa = if dead { 0.0 } else { drag / k };
+            let col = |u: [f64; 3]| {
+                if dead {
+                    return [0.0; 6];
+                }
+                let t = cross3(g.position, u);
+                [
+                    u[0],
+                    u[1],
+                    u[2],
+                    t[0] + kappa * u[0],
+                    t[1] + kappa * u[1],
+                    t[2] + kappa * u[2],
+                ]
+            };
+            let lat = col(g.lateral);
+            let vert = col(g.vertical);
+            self.cols_phys[2 * i] = lat;
+            self.cols_phys[2 * i + 1] = vert;
+            if g.tilt == TiltKind::Fixed {
+                // y = [s, t] with x = t d + s d_perp; only t has a column.
+                let d = g.fixed_dir;
+                let mut c = [0.0; 6];
+                for k in 0..6 {
+                    c[k] = lat[k] * d[0] + vert[k] * d[1];
+                }
+                self.cols[2 * i] = [0.0; 6];
+                self.cols[2 * i + 1] = c;
+            } else {
+                self.cols[2 * i] = lat;
+                self.cols[2 * i + 1] = vert;
+            }
+        }
+        // S = A A^T + lambda W^-1; P = A^T S^-1.
+        let mut s = Mat6::zero();
+        for c in &self.cols {
+            s.add_outer(c, 1.0);
+        }
+        for k in 0..6 {
+            s.m[k][k] += self.lambda * self.w_inv[k];
+        }
+        let chol = s.cholesky().ok_or(AllocError::RankDeficient)?;
+        for (row, c) in self.p_rows.iter_mut().zip(&self.cols) {
+            *row = chol.solve(c);
+        }
+        self.revision += 1;
+        Ok(())
+    }
+
+    /// Number of rotor groups.
+    #[must_use]
+    pub fn group_count(&self) -> usize {
+        self.n
+    }
+
+    /// Number of rotors.
+    #[must_use]
+    pub fn rotor_count(&self) -> usize {
+        self.rotor_k.len()
+    }
+
+    /// The tilt-rate step `dt`, s (0: no rate limit).
+    #[must_use]
+    pub fn dt_s(&self) -> f64 {
+        self.dt
+    }
+
+    /// Marks group `index` failed (or repaired): its force becomes zero, its rotors stop.
+    ///
+    /// # Errors
+    /// [`AllocError::GroupOutOfRange`]; [`AllocError::RankDeficient`] if `lambda = 0` and the
+    /// remaining groups lose rank (the previous configuration is then kept).
+    pub fn set_group_failed(&mut self, index: usize, failed: bool) -> Result<(), AllocError> {
+        let count = self.n;
+        let g = self
+            .groups
+            .get_mut(index)
+            .ok_or(AllocError::GroupOutOfRange { index, count })?;
+        let old = g.failed;
+        g.failed = failed;
+        if let Err(e) = self.refresh() {
+            self.groups[index].failed = old;
+            self.refresh()?;
+            return Err(e);
+        }
+        Ok(())
+    }
+
+    /// Marks rotor `rotor` of group `group` failed (or repaired): the group's limit and drag
+    /// torque follow its remaining rotors.
+    ///
+    /// # Errors
+    /// [`AllocError::GroupOutOfRange`], [`AllocError::RotorOutOfRange`],
+    /// [`AllocError::RankDeficient`] as for [`Self::set_group_failed`].
+    pub fn set_rotor_failed(
+        &mut self,
+        group: usize,
+        rotor: usize,
+        failed: bool,
+    ) -> Result<(), AllocError> {
+        let count = self.n;
+        let g = self.groups.get(group).ok_or(AllocError::GroupOutOfRange {
+            index: group,
+            count,
+        })?;
+        if rotor >= g.rotor_count {
+            return Err(AllocError::RotorOutOfRange {
+                group,
+                rotor,
+                count: g.rotor_count,
+            });
+        }
+        let j = g.rotor_start + rotor;
+        let old = self.rotor_failed[j];
+        self.rotor_failed[j] = failed;
+        if let Err(e) = self.refresh() {
+            self.rotor_failed[j] = old;
+            self.refresh()?;
+            return Err(e);
+        }
+        Ok(())
+    }
+
+    /// Sets the previous tilts (the servo positions), rad.
+    ///
+    /// # Errors
+    /// [`AllocError::LengthMismatch`], [`AllocError::TiltOutOfRange`].
+    pub fn reset(&mut self, tilts_rad: &[f64]) -> Result<(), AllocError> {
+        if tilts_rad.len() != self.n {
+            return Err(AllocError::LengthMismatch {
+                field: "tilts_rad",
+                expected: self.n,
+                got: tilts_rad.len(),
+            });
+        }
+        for (i, &a) in tilts_rad.iter().enumerate() {
+            let g = &self.groups[i];
+            let ok =
+                a.is_finite() && (g.tilt == TiltKind::Free || (a >= g.tilt_min && a <= g.tilt_max));
+            if !ok {
+                return Err(AllocError::TiltOutOfRange {
+                    group: i,
+                    value: a,
+                    min: g.tilt_min,
+                    max: g.tilt_max,
+                });
+            }
+        }
+        for (i, &a) in tilts_rad.iter().enumerate() {
+            self.prev_tilt[i] = a;
+            self.prev_dir[i] = dir(a);
+        }
+        Ok(())
+    }
+
+    /// The tilts of the last step (servo positions), rad.
+    #[must_use]
+    pub fn tilts_rad(&self) -> &[f64] {
+        &self.prev_tilt
+    }
+
+    /// The interval of tilts a group may take this step, rad: its range cut by the rate
+    /// window around the previous tilt (free servos have an unbounded range).
+    fn step_interval(&self, i: usize) -> (f64, f64) {
+        let g = &self.groups[i];
+        let (mut lo, mut hi) = match g.tilt {
+            TiltKind::Free => (f64::NEG_INFINITY, f64::INFINITY),
+            _ => (g.tilt_min, g.tilt_max),
+        };
+        if self.dt > 0.0 {
+            let h = g.rate * self.dt;
+            lo = lo.max(self.prev_tilt[i] - h);
+            hi = hi.min(self.prev_tilt[i] + h);
+        }
+        (lo, hi)
+    }
+
+    /// Computes this step's sets from the previous tilts. Allocation-free; trigonometry only
+    /// where a range end bounds the wedge.
+    pub(crate) fn prepare_step(&mut self) {
+        for i in 0..self.n {
+            let g = &self.groups[i];
+            self.sets[i] = if g.r == 0.0 {
+                GroupSet::zero()
+            } else if g.tilt == TiltKind::Fixed {
+                GroupSet::ray(g.r, [0.0, 1.0])
+            } else {
+                let (lo, hi) = self.step_interval(i);
+                let h = g.rate * self.dt;
+                let width = hi - lo;
+                if width >= TAU {
+                    GroupSet::disc(g.r)
+                } else if self.dt > 0.0 && h <= FRAC_PI_2 && width >= 2.0 * h {
+                    // Symmetric rate window, not cut by a range end: rotate the previous
+                    // direction, no trigonometry.
+                    let d = self.prev_dir[i];
+                    let (c, s) = g.rate_cs;
+                    GroupSet::wedge(g.r, d, rotate(d, (c, -s)), rotate(d, (c, s)))
+                } else {
+                    let (lo, hi) = if width > PI {
+                        // Not convex: the half-turn inside the interval around the previous
+                        // tilt (an inner approximation; exact when the interval is <= pi).
+                        let centre = if self.dt > 0.0 {
+                            self.prev_tilt[i].clamp(lo + FRAC_PI_2, hi - FRAC_PI_2)
+                        } else {
+                            0.5 * (lo + hi)
+                        };
+                        (centre - FRAC_PI_2, centre + FRAC_PI_2)
+                    } else {
+                        (lo, hi)
+                    };
+                    if hi - lo <= 0.0 {
+                        GroupSet::ray(g.r, dir(lo))
+                    } else {
+                        GroupSet::wedge(g.r, dir(0.5 * (lo + hi)), dir(lo), dir(hi))
+                    }
+                }
+            };
+        }
+    }
+
+    /// This step's feasible set of group `i` (solver coordinates).
+    #[must_use]
+    pub fn set(&self, i: usize) -> &GroupSet {
+        &self.sets[i]
+    }
+
+    /// Unconstrained optimum `y = P w` (solver coordinates) into `y`.
+    #[inline]
+    pub(crate) fn unconstrained(&self, w: &Vec6, y: &mut [f64]) {
+        for (yj, p) in y.iter_mut().zip(&self.p_rows) {
+            *yj = p[0] * w[0] + p[1] * w[1] + p[2] * w[2] + p[3] * w[3] + p[4] * w[4] + p[5] * w[5];
+        }
+    }
+
+    /// True when every group of `y` (solver coordinates) is in its set.
+    #[inline]
+    pub(crate) fn feasible(&self, y: &[f64]) -> bool {
+        self.sets
+            .iter()
+            .enumerate()
+            .all(|(i, s)| s.contains([y[2 * i], y[2 * i + 1]]))
+    }
+
+    /// Projects every group of `y` onto its set in place.
+    pub(crate) fn project_all(&self, y: &mut [f64]) {
+        for (i, s) in self.sets.iter().enumerate() {
+            let (p, _) = s.project([y[2 * i], y[2 * i + 1]]);
+            y[2 * i] = p[0];
+            y[2 * i + 1] = p[1];
+        }
+    }
+
+    /// `A y` in solver coordinates.
+    #[inline]
+    pub(crate) fn wrench_of(&self, y: &[f64]) -> Vec6 {
+        let mut a = [0.0; 6];
+        for (c, &yj) in self.cols.iter().zip(y) {
+            for k in 0..6 {
+                a[k] += c[k] * yj;
+            }
+        }
+        a
+    }
+
+    /// The reference objective `1/2 (A y - w)^T W (A y - w) + 1/2 lambda |y|^2` in solver
+    /// coordinates (equal in physical ones: the change of coordinates is a rotation).
+    #[must_use]
+    pub fn objective_solver(&self, y: &[f64], w: &Vec6) -> f64 {
+        let ay = self.wrench_of(y);
+        let mut f = 0.0;
+        for k in 0..6 {
+            let r = ay[k] - w[k];
+            f += 0.5 * self.w[k] * r * r;
+        }
+        f + 0.5 * self.lambda * y.iter().map(|v| v * v).sum::<f64>()
+    }
+
+    /// Physical `x` (lateral, vertical per group) to solver coordinates.
+    fn to_solver(&self, i: usize, x: [f64; 2]) -> [f64; 2] {
+        if self.groups[i].tilt == TiltKind::Fixed {
+            let d = self.groups[i].fixed_dir;
+            // y = [s, t]: t = x . d, s = x . d_perp with d_perp = [d1, -d0].
+            [x[0] * d[1] - x[1] * d[0], x[0] * d[0] + x[1] * d[1]]
+        } else {
+            x
+        }
+    }
+
+    fn to_physical(&self, i: usize, y: [f64; 2]) -> [f64; 2] {
+        if self.groups[i].tilt == TiltKind::Fixed {
+            let d = self.groups[i].fixed_dir;
+            [y[1] * d[0] + y[0] * d[1], y[1] * d[1] - y[0] * d[0]]
+        } else {
+            y
+        }
+    }
+
+    /// The reference objective of a physical solution `x` (`2n` values, lateral and vertical
+    /// per group) for the wrench `w` (`[fx, fy, fz, tx, ty, tz]`, N and N m).
+    #[must_use]
+    pub fn objective(&self, x: &[f64], w: &[f64; 6]) -> f64 {
+        let mut f = 0.0;
+        let mut ax = [0.0; 6];
+        for (c, &xj) in self.cols_phys.iter().zip(x) {
+            for k in 0..6 {
+                ax[k] += c[k] * xj;
+            }
+        }
+        for k in 0..6 {
+            let r = ax[k] - w[k];
+            f += 0.5 * self.w[k] * r * r;
+        }
+        f + 0.5 * self.lambda * x.iter().map(|v| v * v).sum::<f64>()
+    }
+
+    /// Largest distance of a group of physical `x` from this step's feasible set, N.
+    /// A failed group must be at zero.
+    #[must_use]
+    pub fn constraint_violation(&self, x: &[f64]) -> f64 {
+        let mut worst = 0.0_f64;
+        for i in 0..self.n {
+            let y = self.to_solver(i, [x[2 * i], x[2 * i + 1]]);
+            worst = worst.max(self.sets[i].distance(y));
+        }
+        worst
+    }
+
+    /// Relative KKT residual of a physical `x` for wrench `w`, needing no second solver:
+    /// `max_i |Proj_T(q_i)| / max_i (lambda |x_i| + |A_i^T W (A x - w)|)`, where
+    /// `q_i = -grad_i F(x)` and `T` is the tangent cone of the group's set at `x_i` (a point
+    /// within `1e-9 f_max` of a boundary piece counts as on it). Zero exactly when `-grad F`
+    /// lies in the normal cone at every group (first-order optimality of a convex problem);
+    /// scale-free, so one tolerance serves hover and saturated wrenches. A solution strictly
+    /// inside an active cone (an interior-point stop) scores near 1 on that group.
+    #[must_use]
+    pub fn kkt_residual(&self, x: &[f64], w: &[f64; 6]) -> f64 {
+        let mut ys = [0.0; 2];
+        let mut ay = [0.0; 6];
+        for i in 0..self.n {
+            let yi = self.to_solver(i, [x[2 * i], x[2 * i + 1]]);
+            for k in 0..6 {
+                ay[k] += self.cols[2 * i][k] * yi[0] + self.cols[2 * i + 1][k] * yi[1];
+            }
+        }
+        let mut wr = [0.0; 6];
+        for k in 0..6 {
+            wr[k] = self.w[k] * (ay[k] - w[k]);
+        }
+        let mut worst = 0.0_f64;
+        let mut norm = 0.0_f64;
+        for i in 0..self.n {
+            let set = &self.sets[i];
+            if set.kind == SetKind::Zero {
+                continue;
+            }
+            let y = self.to_solver(i, [x[2 * i], x[2 * i + 1]]);
+            ys[0] = y[0];
+            ys[1] = y[1];
+            let mut aw = [0.0; 2];
+            for (j, a) in aw.iter_mut().enumerate() {
+                let c = &self.cols[2 * i + j];
+                *a = (0..6).map(|k| c[k] * wr[k]).sum::<f64>();
+            }
+            let q = [
+                -(self.lambda * ys[0] + aw[0]),
+                -(self.lambda * ys[1] + aw[1]),
+            ];
+            let scale = self.lambda * sqrt(dot(ys, ys)) + sqrt(dot(aw, aw));
+            let t = tangent_projection(set, ys, q);
+            worst = worst.max(sqrt(dot(t, t)));
+            norm = norm.max(scale);
+        }
+        worst / norm.max(1e-300)
+    }
+
+    /// Duality gap certificate of a physical `x` for wrench `w`, needing no second solver:
+    /// `F(x) + phi(u)` with `u = W (A x - w)` and the dual function `phi` of the crate docs
+    /// (D1). By weak duality `F(x) - F* <= gap` for any feasible `x`; it is zero exactly at the
+    /// optimum (then `u` is the optimal dual). Needs `lambda > 0`.
+    #[must_use]
+    pub fn duality_gap(&self, x: &[f64], w: &[f64; 6]) -> f64 {
+        let mut ay = [0.0; 6];
+        let mut yy = 0.0;
+        let mut ys = alloc::vec::Vec::with_capacity(2 * self.n);
+        for i in 0..self.n {
+            let yi = self.to_solver(i, [x[2 * i], x[2 * i + 1]]);
+            ys.push(yi[0]);
+            ys.push(yi[1]);
+        }
+        for (c, &yj) in self.cols.iter().zip(&ys) {
+            for k in 0..6 {
+                ay[k] += c[k] * yj;
+            }
+            yy += yj * yj;
+        }
+        let mut u = [0.0; 6];
+        let mut primal = 0.5 * self.lambda * yy;
+        let mut phi = 0.0;
+        for k in 0..6 {
+            let r = ay[k] - w[k];
+            primal += 0.5 * self.w[k] * r * r;
+            u[k] = self.w[k] * r;
+            phi += u[k] * w[k] + 0.5 * self.w_inv[k] * u[k] * u[k];
+        }
+        for i in 0..self.n {
+            let c0 = &self.cols[2 * i];
+            let c1 = &self.cols[2 * i + 1];
+            let s = [
+                -(0..6).map(|k| c0[k] * u[k]).sum::<f64>(),
+                -(0..6).map(|k| c1[k] * u[k]).sum::<f64>(),
+            ];
+            let (p, _) = self.sets[i].project([s[0] / self.lambda, s[1] / self.lambda]);
+            phi += s[0] * p[0] + s[1] * p[1] - 0.5 * self.lambda * (p[0] * p[0] + p[1] * p[1]);
+        }
+        primal + phi
+    }
+
+    /// Writes the output of solution `y` (solver coordinates): group forces, tilts (continuous,
+    /// within their limits and the rate window), rotor speeds (within their limits), and the
+    /// info. Updates the tilt state. Allocation-free.
+    pub(crate) fn finish(
+        &mut self,
+        w: &Vec6,
+        y: &[f64],
+        out: &mut AllocationOutput,
+        solver_status: Status,
+        iterations: u32,
+        active: bool,
+    ) -> AllocationInfo {
+        let ay = self.wrench_of(y);
+        let mut saturated = false;
+        let mut objective = 0.5 * self.lambda * y.iter().map(|v| v * v).sum::<f64>();
+        for k in 0..6 {
+            let r = ay[k] - w[k];
+            objective += 0.5 * self.w[k] * r * r;
+            if r.abs() > self.saturation_tolerance {
+                saturated = true;
+            }
+        }
+        let mut achieved = [0.0; 6];
+        for i in 0..self.n {
+            let x = self.to_physical(i, [y[2 * i], y[2 * i + 1]]);
+            out.group_forces_n[2 * i] = x[0];
+            out.group_forces_n[2 * i + 1] = x[1];
+            let g = &self.groups[i];
+            let f = sqrt(dot(x, x));
+            let prev = self.prev_tilt[i];
+            let (lo, hi) = self.step_interval(i);
+            let mut tilt = prev;
+            let mut unit = self.prev_dir[i];
+            if g.tilt == TiltKind::Fixed {
+                tilt = g.tilt_min;
+                unit = g.fixed_dir;
+            } else if f > FORCE_EPSILON_N && g.r > 0.0 {
+                let pd = self.prev_dir[i];
+                // Angle from the previous direction: continuous, no 2 pi jumps.
+                let delta = atan2(x[0] * pd[1] - x[1] * pd[0], x[0] * pd[0] + x[1] * pd[1]);
+                tilt = prev + delta;
+                if g.tilt == TiltKind::Limited {
+                    if tilt > g.tilt_max {
+                        tilt -= TAU;
+                    } else if tilt < g.tilt_min {
+                        tilt += TAU;
+                    }
+                }
+                tilt = tilt.clamp(lo, hi);
+                unit = [x[0] / f, x[1] / f];
+            }
+            // Rotor speeds: one speed per group, clamped to each rotor's limits.
+            let mut f_cmd = 0.0;
+            let base = g.rotor_start;
+            let omega = if g.k_alive > 0.0 {
+                sqrt(f / g.k_alive)
+            } else {
+                0.0
+            };
+            for j in base..base + g.rotor_count {
+                let s = if g.r == 0.0 || self.rotor_failed[j] {
+                    0.0
+                } else {
+                    omega.clamp(self.rotor_min[j], self.rotor_max[j])
+                };
+                out.rotor_speeds_rad_s[j] = s;
+                f_cmd += self.rotor_k[j] * s * s;
+            }
+            out.tilt_angles_rad[i] = tilt;
+            self.prev_tilt[i] = tilt;
+            self.prev_dir[i] = unit;
+            // What the rotors make: f_cmd along the thrust direction.
+            let xc = [unit[0] * f_cmd, unit[1] * f_cmd];
+            for k in 0..6 {
+                achieved[k] +=
+                    self.cols_phys[2 * i][k] * xc[0] + self.cols_phys[2 * i + 1][k] * xc[1];
+            }
+        }
+        let mut unallocated = [0.0; 6];
+        for k in 0..6 {
+            unallocated[k] = w[k] - achieved[k];
+        }
+        let status = match solver_status {
+            Status::Solved if saturated => Status::Saturated,
+            s => s,
+        };
+        AllocationInfo {
+            status,
+            achieved_wrench: achieved,
+            unallocated_wrench: unallocated,
+            iterations,
+            active,
+            objective,
+            certificate: crate::Certificate::None,
+        }
+    }
+
+    /// True when `out` has the sizes of this vehicle.
+    pub(crate) fn output_fits(&self, out: &AllocationOutput) -> bool {
+        out.group_forces_n.len() == 2 * self.n
+            && out.tilt_angles_rad.len() == self.n
+            && out.rotor_speeds_rad_s.len() == self.rotor_k.len()
+    }
+
+    /// An output sized for this vehicle, holding the current tilts and idle speeds.
+    #[must_use]
+    pub fn new_output(&self) -> AllocationOutput {
+        AllocationOutput {
+            rotor_speeds_rad_s: vec![0.0; self.rotor_k.len()],
+            tilt_angles_rad: self.prev_tilt.clone(),
+            group_forces_n: vec![0.0; 2 * self.n],
+        }
+    }
+}

@@ -1,0 +1,66 @@
+//! Helpers shared by the allocation tests: vehicles, strategies, wrench generators.
+#![allow(dead_code)]
+
+use omav_allocation::{AllocatorSettings, AnyAllocator, Strategy};
+use omav_model::Vehicle;
+
+/// The strategies this build has.
+pub fn strategies() -> Vec<Strategy> {
+    Strategy::ALL
+        .into_iter()
+        .filter(|s| s.available())
+        .collect()
+}
+
+pub fn build(v: &Vehicle, s: Strategy, dt: f64) -> AnyAllocator {
+    let settings = AllocatorSettings {
+        dt_s: dt,
+        ..AllocatorSettings::default()
+    };
+    s.build(v, &settings).expect("strategy builds")
+}
+
+/// The vehicles from TOML in tests/vehicles, by file stem.
+pub fn vehicle(name: &str) -> Vehicle {
+    let path = format!("{}/tests/vehicles/{name}.toml", env!("CARGO_MANIFEST_DIR"));
+    let text = std::fs::read_to_string(&path).expect("vehicle file");
+    Vehicle::from_toml_str(&text).expect("valid vehicle")
+}
+
+/// `A x` with the model's effectiveness matrix.
+pub fn wrench_of(v: &Vehicle, x: &[f64]) -> [f64; 6] {
+    let a = v.effectiveness_matrix();
+    let mut w = [0.0; 6];
+    for (j, xj) in x.iter().enumerate() {
+        for k in 0..6 {
+            w[k] += a[(k, j)] * xj;
+        }
+    }
+    w
+}
+
+/// A wrench the vehicle can make: random group forces (N, within 90% of the limit) along
+/// tilts inside each group's range.
+pub fn feasible_wrench(v: &Vehicle, forces: &[f64], angles: &[f64]) -> [f64; 6] {
+    let mut x = Vec::new();
+    for (i, arm) in v.arms.iter().enumerate() {
+        let f = forces[i % forces.len()] * 0.9 * arm.thrust_max_n();
+        let a = if arm.is_unlimited_tilt() {
+            angles[i % angles.len()] * std::f64::consts::PI
+        } else {
+            let mid = 0.5 * (arm.tilt_min_rad + arm.tilt_max_rad);
+            let half = 0.5 * (arm.tilt_max_rad - arm.tilt_min_rad).min(std::f64::consts::PI);
+            mid + angles[i % angles.len()] * half
+        };
+        x.push(f * a.sin());
+        x.push(f * a.cos());
+    }
+    wrench_of(v, &x)
+}
+
+pub fn max_abs_diff(a: &[f64; 6], b: &[f64; 6]) -> f64 {
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y).abs())
+        .fold(0.0, f64::max)
+}

@@ -1,0 +1,171 @@
+//! Run-time faults and bad input: the default vehicle still hovers and makes moderate
+//! wrenches with one group failed (or one rotor); a non-finite wrench or a wrongly sized
+//! output gives `InvalidInput` and leaves the output untouched; huge finite wrenches never
+//! give a NaN speed; strategy names.
+
+mod common;
+
+use common::*;
+use omav_allocation::{AllocError, Allocator, AllocatorSettings, Status, Strategy};
+use omav_model::Vehicle;
+
+#[test]
+fn hovers_with_one_group_failed() {
+    let v = Vehicle::bodie2019();
+    for s in strategies() {
+        for failed in 0..6 {
+            let mut a = build(&v, s, 0.0);
+            a.set_group_failed(failed, true).unwrap();
+            let mut out = a.new_output();
+            let tol = if s == Strategy::Osqp { 1e-2 } else { 1e-4 };
+            for w in [
+                [0.0, 0.0, v.weight_n(), 0.0, 0.0, 0.0],
+                [3.0, -2.0, v.weight_n() + 5.0, 0.3, -0.2, 0.1],
+            ] {
+                let info = a.allocate(&w, &mut out);
+                if s == Strategy::Pinv {
+                    // pinv ignores the saturation its clipping causes; it only must be safe.
+                    assert!(info.status != Status::InvalidInput);
+                    continue;
+                }
+                assert_eq!(
+                    info.status,
+                    Status::Solved,
+                    "{} group {failed} failed: {info:?}",
+                    s.name()
+                );
+                let err = max_abs_diff(&info.achieved_wrench, &w);
+                assert!(
+                    err <= tol,
+                    "{} group {failed} failed: off by {err}",
+                    s.name()
+                );
+                assert_eq!(out.rotor_speeds_rad_s[2 * failed], 0.0);
+                assert_eq!(out.rotor_speeds_rad_s[2 * failed + 1], 0.0);
+                assert_eq!(out.group_forces_n[2 * failed], 0.0);
+            }
+            // Repair: back to the full vehicle.
+            a.set_group_failed(failed, false).unwrap();
+            let info = a.allocate(&[0.0, 0.0, v.weight_n(), 0.0, 0.0, 0.0], &mut out);
+            assert_eq!(info.status, Status::Solved);
+            assert!(out.rotor_speeds_rad_s[2 * failed] > 0.0);
+        }
+    }
+}
+
+#[test]
+fn hovers_with_one_rotor_failed() {
+    let v = Vehicle::bodie2019();
+    for s in [Strategy::Realtime, Strategy::Clarabel] {
+        if !s.available() {
+            continue;
+        }
+        let mut a = build(&v, s, 0.0);
+        a.set_rotor_failed(2, 1, true).unwrap();
+        let mut out = a.new_output();
+        let w = [0.0, 0.0, v.weight_n(), 0.0, 0.0, 0.0];
+        let info = a.allocate(&w, &mut out);
+        assert_eq!(info.status, Status::Solved, "{}", s.name());
+        assert!(max_abs_diff(&info.achieved_wrench, &w) <= 1e-4);
+        assert_eq!(out.rotor_speeds_rad_s[5], 0.0);
+        // The forward model agrees: the lone rotor's drag torque is allocated for.
+        let made = v
+            .body_wrench(&out.rotor_speeds_rad_s, &out.tilt_angles_rad)
+            .unwrap();
+        let made = made.to_vector();
+        for k in 0..6 {
+            assert!(
+                (made[k] - w[k]).abs() <= 1e-4,
+                "component {k}: {} vs {}",
+                made[k],
+                w[k]
+            );
+        }
+    }
+}
+
+#[test]
+fn non_finite_input_leaves_the_output_untouched() {
+    let v = Vehicle::bodie2019();
+    for s in strategies() {
+        let mut a = build(&v, s, 0.004);
+        let mut out = a.new_output();
+        a.allocate(&[5.0, 0.0, v.weight_n(), 0.0, 0.0, 0.0], &mut out);
+        let before = out.clone();
+        let tilts = a.problem().tilts_rad().to_vec();
+        for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+            for k in 0..6 {
+                let mut w = [0.0, 0.0, v.weight_n(), 0.0, 0.0, 0.0];
+                w[k] = bad;
+                let info = a.allocate(&w, &mut out);
+                assert_eq!(info.status, Status::InvalidInput);
+                assert_eq!(out, before);
+                assert_eq!(a.problem().tilts_rad(), &tilts[..]);
+            }
+        }
+        let mut small = a.new_output();
+        small.rotor_speeds_rad_s.pop();
+        let copy = small.clone();
+        assert_eq!(
+            a.allocate(&[0.0; 6], &mut small).status,
+            Status::InvalidInput
+        );
+        assert_eq!(small, copy);
+    }
+}
+
+#[test]
+fn huge_wrenches_give_finite_commands() {
+    let v = Vehicle::bodie2019();
+    for s in strategies() {
+        let mut a = build(&v, s, 0.0);
+        let mut out = a.new_output();
+        for w in [
+            [1e12, -1e12, 1e12, 1e11, 1e11, -1e11],
+            [1e300, 0.0, -1e300, 0.0, 1e300, 0.0],
+        ] {
+            let info = a.allocate(&w, &mut out);
+            assert!(info.status != Status::InvalidInput, "{}", s.name());
+            assert!(out.rotor_speeds_rad_s.iter().all(|x| x.is_finite()));
+            assert!(out.tilt_angles_rad.iter().all(|x| x.is_finite()));
+            assert!(a.problem().constraint_violation(&out.group_forces_n) <= 1e-6);
+        }
+    }
+}
+
+#[test]
+fn strategies_by_name() {
+    for s in Strategy::ALL {
+        assert_eq!(Strategy::from_name(s.name()).unwrap(), s);
+    }
+    assert!(matches!(
+        Strategy::from_name("simplex"),
+        Err(AllocError::UnknownStrategy { .. })
+    ));
+    let v = Vehicle::bodie2019();
+    if !Strategy::Osqp.available() {
+        assert!(matches!(
+            Strategy::Osqp.build(&v, &AllocatorSettings::default()),
+            Err(AllocError::FeatureDisabled { .. })
+        ));
+    }
+    let bad = AllocatorSettings {
+        dt_s: -1.0,
+        ..AllocatorSettings::default()
+    };
+    let err = Strategy::Realtime.build(&v, &bad).unwrap_err();
+    assert!(err.to_string().contains("dt_s"), "{err}");
+    let mut v0 = v.clone();
+    v0.allocation.regularization = 0.0;
+    assert!(matches!(
+        Strategy::Realtime.build(&v0, &AllocatorSettings::default()),
+        Err(AllocError::NeedsRegularization { .. })
+    ));
+    assert!(matches!(
+        Strategy::Realtime
+            .build(&v, &AllocatorSettings::default())
+            .unwrap()
+            .set_group_failed(6, true),
+        Err(AllocError::GroupOutOfRange { index: 6, count: 6 })
+    ));
+}

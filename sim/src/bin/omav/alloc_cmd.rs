@@ -1,0 +1,88 @@
+//! `omav alloc [--strategy S] [--config F] [--dt SECONDS]`: JSON-line wrenches on stdin to
+//! rotor speeds and tilts on stdout (the contract in DESIGN.md).
+
+use std::io::{BufRead, Write};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::{Context, Result, bail};
+use omav_allocation::{Allocator, AllocatorSettings, Status, Strategy};
+use serde::Deserialize;
+
+/// Arguments of `omav alloc`.
+#[derive(Debug, clap::Args)]
+pub struct AllocArgs {
+    /// Allocation strategy: pinv, clarabel, osqp (cargo feature) or realtime.
+    #[arg(long, default_value = "realtime")]
+    strategy: String,
+    /// Vehicle description in TOML (default: the embedded paper vehicle, bodie2019).
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Seconds between consecutive lines, for the tilt-rate limit; 0 makes every line
+    /// independent (default: the vehicle's control period).
+    #[arg(long)]
+    dt: Option<f64>,
+}
+
+/// One input line: the wrench the actuators must make, body frame.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct WrenchLine {
+    force: [f64; 3],
+    torque: [f64; 3],
+}
+
+pub fn run(args: &AllocArgs) -> Result<ExitCode> {
+    let vehicle = crate::load_vehicle(args.config.as_ref())?;
+    let dt = args.dt.unwrap_or_else(|| vehicle.control_period_s());
+    if !(dt.is_finite() && dt >= 0.0) {
+        bail!("--dt must be a finite number of seconds >= 0, got {dt}");
+    }
+    let strategy = Strategy::from_name(&args.strategy)?;
+    let settings = AllocatorSettings {
+        dt_s: dt,
+        ..AllocatorSettings::default()
+    };
+    let mut alloc = strategy
+        .build(&vehicle, &settings)
+        .with_context(|| format!("cannot build strategy {strategy}"))?;
+    let mut out = alloc.new_output();
+    let stdin = std::io::stdin();
+    let stdout = std::io::stdout();
+    let mut sink = stdout.lock();
+    for line in stdin.lock().lines() {
+        let line = line.context("cannot read stdin")?;
+        if line.trim().is_empty() {
+            continue;
+        }
+        let reply = match serde_json::from_str::<WrenchLine>(&line) {
+            Err(e) => serde_json::json!({ "error": format!("bad wrench line: {e}") }),
+            Ok(req) => {
+                let w = [
+                    req.force[0],
+                    req.force[1],
+                    req.force[2],
+                    req.torque[0],
+                    req.torque[1],
+                    req.torque[2],
+                ];
+                let info = alloc.allocate(&w, &mut out);
+                if info.status == Status::InvalidInput {
+                    serde_json::json!({ "error": "wrench is not finite" })
+                } else {
+                    let a = info.achieved_wrench;
+                    serde_json::json!({
+                        "rotor_speeds_rad_s": out.rotor_speeds_rad_s,
+                        "tilt_angles_rad": out.tilt_angles_rad,
+                        "achieved_force": [a[0], a[1], a[2]],
+                        "achieved_torque": [a[3], a[4], a[5]],
+                        "saturated": info.status != Status::Solved,
+                    })
+                }
+            }
+        };
+        writeln!(sink, "{reply}").context("cannot write stdout")?;
+        sink.flush().context("cannot write stdout")?;
+    }
+    Ok(ExitCode::SUCCESS)
+}

@@ -1,0 +1,288 @@
+//! `omav bench [--json]`: every allocation strategy through the `Allocator` trait on the same
+//! seeded wrench sequences (smooth hover/trajectory with the tilt-rate limit, aggressive random,
+//! saturated/infeasible), timed per call; optimality measured against Clarabel on the same
+//! problem (same previous tilts).
+
+use std::fmt::Write as _;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::Instant;
+
+use anyhow::{Context, Result};
+use omav_allocation::{Allocator, AllocatorSettings, Status, Strategy};
+use omav_model::Vehicle;
+use serde::Serialize;
+
+/// Arguments of `omav bench`.
+#[derive(Debug, clap::Args)]
+pub struct BenchArgs {
+    /// Print `{"strategies":[...]}` instead of a table.
+    #[arg(long)]
+    json: bool,
+    /// Solves per fast strategy (pinv, realtime), split over the three sequences.
+    #[arg(long, default_value_t = 120_000)]
+    solves: usize,
+    /// Solves for the slow strategies (clarabel, osqp), split over the three sequences.
+    #[arg(long, default_value_t = 6_000)]
+    reference_solves: usize,
+    /// Calls compared against Clarabel per strategy and sequence (every k-th call).
+    #[arg(long, default_value_t = 2_000)]
+    gap_samples: usize,
+    /// Vehicle description in TOML (default: the embedded paper vehicle).
+    #[arg(long)]
+    config: Option<PathBuf>,
+}
+
+/// One strategy's row of the report (the JSON contract of DESIGN.md, plus `solves`).
+#[derive(Debug, Serialize)]
+pub struct Row {
+    name: &'static str,
+    solves: usize,
+    p50_us: f64,
+    p99_us: f64,
+    p999_us: f64,
+    max_us: f64,
+    mean_iterations: f64,
+    max_iterations: u32,
+    active_share: f64,
+    p50_active_us: f64,
+    p99_active_us: f64,
+    worst_objective_gap: f64,
+    max_constraint_violation_n: f64,
+}
+
+/// splitmix64: a small, seeded, portable generator.
+struct Rng(u64);
+
+impl Rng {
+    fn next_f64(&mut self) -> f64 {
+        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+        z ^= z >> 31;
+        (z >> 11) as f64 / (1u64 << 53) as f64
+    }
+    /// Uniform in [-1, 1].
+    fn sym(&mut self) -> f64 {
+        2.0 * self.next_f64() - 1.0
+    }
+}
+
+/// A named wrench sequence and the `dt` it runs at.
+pub struct Sequence {
+    dt_s: f64,
+    wrenches: Vec<[f64; 6]>,
+}
+
+/// The three seeded sequences, `len` wrenches each.
+pub fn sequences(v: &Vehicle, len: usize) -> Vec<Sequence> {
+    let mg = v.weight_n();
+    let dt = v.control_period_s();
+    let mut rng = Rng(0x5eed_0001);
+    let smooth = (0..len)
+        .map(|k| {
+            let t = k as f64 * dt;
+            // Hover with a slow trajectory: lateral forces up to 6 N, torques up to 0.6 N m,
+            // and a push of 15 N along x every 20 s (the tool pressing on a wall).
+            let push = if (t % 20.0) > 12.0 { 15.0 } else { 0.0 };
+            [
+                4.0 * (0.5 * t).sin() + push + 0.05 * rng.sym(),
+                3.0 * (0.31 * t).cos() + 0.05 * rng.sym(),
+                mg + 3.0 * (0.7 * t).sin() + 0.05 * rng.sym(),
+                0.4 * (1.1 * t).sin() + 0.01 * rng.sym(),
+                0.3 * (0.9 * t).cos() + 0.01 * rng.sym(),
+                0.2 * (0.4 * t).sin() + 0.01 * rng.sym(),
+            ]
+        })
+        .collect();
+    let mut random = |f: f64, tq: f64| -> Vec<[f64; 6]> {
+        (0..len)
+            .map(|_| {
+                [
+                    f * rng.sym(),
+                    f * rng.sym(),
+                    mg + f * rng.sym(),
+                    tq * rng.sym(),
+                    tq * rng.sym(),
+                    tq * rng.sym(),
+                ]
+            })
+            .collect()
+    };
+    let aggressive = random(30.0, 3.0);
+    let saturated = random(150.0, 15.0);
+    vec![
+        Sequence {
+            dt_s: dt,
+            wrenches: smooth,
+        },
+        Sequence {
+            dt_s: 0.0,
+            wrenches: aggressive,
+        },
+        Sequence {
+            dt_s: 0.0,
+            wrenches: saturated,
+        },
+    ]
+}
+
+fn percentile(sorted: &[f64], q: f64) -> f64 {
+    if sorted.is_empty() {
+        return f64::NAN;
+    }
+    let i = ((sorted.len() - 1) as f64 * q).round() as usize;
+    sorted[i.min(sorted.len() - 1)]
+}
+
+/// Runs one strategy over the sequences: `solves` calls in all.
+pub fn bench_strategy(
+    v: &Vehicle,
+    strategy: Strategy,
+    seqs: &[Sequence],
+    solves: usize,
+    gap_samples: usize,
+) -> Result<Row> {
+    let per_seq = (solves / seqs.len()).max(1);
+    let mut times = Vec::with_capacity(solves);
+    let mut active_times = Vec::new();
+    let mut iters_sum = 0u64;
+    let mut iters_max = 0u32;
+    let mut calls = 0usize;
+    let mut worst_gap = f64::NEG_INFINITY;
+    let mut worst_violation = 0.0_f64;
+    for seq in seqs {
+        let settings = AllocatorSettings {
+            dt_s: seq.dt_s,
+            ..AllocatorSettings::default()
+        };
+        let mut reference = Strategy::Clarabel.build(v, &settings)?;
+        let mut ref_out = reference.new_output();
+        let mut prev_tilts = vec![0.0; v.group_count()];
+        let every = (per_seq / gap_samples.max(1)).max(1);
+        // Warm up caches and branch predictors on a throw-away instance.
+        let mut alloc = strategy.build(v, &settings)?;
+        let mut out = alloc.new_output();
+        for w in seq.wrenches.iter().take(200) {
+            alloc.allocate(w, &mut out);
+        }
+        let mut alloc = strategy.build(v, &settings)?;
+        for k in 0..per_seq {
+            let w = &seq.wrenches[k % seq.wrenches.len()];
+            let sample = k % every == 0;
+            if sample {
+                prev_tilts.copy_from_slice(alloc.problem().tilts_rad());
+            }
+            let t0 = Instant::now();
+            let info = alloc.allocate(w, &mut out);
+            let dt = t0.elapsed().as_secs_f64() * 1e6;
+            times.push(dt);
+            if info.active {
+                active_times.push(dt);
+            }
+            iters_sum += u64::from(info.iterations);
+            iters_max = iters_max.max(info.iterations);
+            calls += 1;
+            if info.status == Status::InvalidInput {
+                anyhow::bail!("{}: rejected a finite wrench", strategy.name());
+            }
+            worst_violation =
+                worst_violation.max(alloc.problem().constraint_violation(&out.group_forces_n));
+            if sample {
+                // Clarabel on the same problem: same wrench, same previous tilts.
+                reference.reset(&prev_tilts).context("reference reset")?;
+                reference.allocate(w, &mut ref_out);
+                let f_ref = reference.problem().objective(&ref_out.group_forces_n, w);
+                let f = alloc.problem().objective(&out.group_forces_n, w);
+                let gap = (f - f_ref) / f_ref.abs().max(1e-300);
+                worst_gap = worst_gap.max(gap);
+            }
+        }
+    }
+    times.sort_by(f64::total_cmp);
+    active_times.sort_by(f64::total_cmp);
+    Ok(Row {
+        name: strategy.name(),
+        solves: calls,
+        p50_us: percentile(&times, 0.5),
+        p99_us: percentile(&times, 0.99),
+        p999_us: percentile(&times, 0.999),
+        max_us: times.last().copied().unwrap_or(f64::NAN),
+        mean_iterations: iters_sum as f64 / calls.max(1) as f64,
+        max_iterations: iters_max,
+        active_share: active_times.len() as f64 / calls.max(1) as f64,
+        p50_active_us: percentile(&active_times, 0.5),
+        p99_active_us: percentile(&active_times, 0.99),
+        worst_objective_gap: worst_gap,
+        max_constraint_violation_n: worst_violation,
+    })
+}
+
+pub fn run(args: &BenchArgs) -> Result<ExitCode> {
+    let v = crate::load_vehicle(args.config.as_ref())?;
+    let len = (args.solves.max(args.reference_solves) / 3).max(1);
+    let seqs = sequences(&v, len);
+    let mut rows = Vec::new();
+    for s in Strategy::ALL {
+        if !s.available() {
+            continue;
+        }
+        let n = match s {
+            Strategy::Clarabel | Strategy::Osqp => args.reference_solves,
+            _ => args.solves,
+        };
+        rows.push(bench_strategy(&v, s, &seqs, n, args.gap_samples)?);
+    }
+    let text = if args.json {
+        serde_json::to_string(&serde_json::json!({ "strategies": rows }))?
+    } else {
+        table(&rows)
+    };
+    #[allow(clippy::print_stdout)]
+    {
+        println!("{text}");
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn table(rows: &[Row]) -> String {
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "{:<9} {:>7} {:>8} {:>8} {:>8} {:>9} {:>6} {:>5} {:>7} {:>9} {:>9} {:>11} {:>9}",
+        "strategy",
+        "solves",
+        "p50_us",
+        "p99_us",
+        "p999_us",
+        "max_us",
+        "it_avg",
+        "it_mx",
+        "active",
+        "p50_act",
+        "p99_act",
+        "worst_gap",
+        "viol_n"
+    );
+    for r in rows {
+        let _ = writeln!(
+            s,
+            "{:<9} {:>7} {:>8.3} {:>8.3} {:>8.3} {:>9.3} {:>6.2} {:>5} {:>7.3} {:>9.3} {:>9.3} {:>11.2e} {:>9.1e}",
+            r.name,
+            r.solves,
+            r.p50_us,
+            r.p99_us,
+            r.p999_us,
+            r.max_us,
+            r.mean_iterations,
+            r.max_iterations,
+            r.active_share,
+            r.p50_active_us,
+            r.p99_active_us,
+            r.worst_objective_gap,
+            r.max_constraint_violation_n
+        );
+    }
+    s
+}

@@ -1,0 +1,141 @@
+//! The `omav alloc` and `omav bench` contracts of DESIGN.md: JSON lines in and out, a bad line
+//! answered by `{"error": ...}` in its place while the rest go on, and the bench report's
+//! fields.
+
+use std::io::Write;
+use std::process::{Command, Stdio};
+
+fn omav(args: &[&str], stdin: &str) -> (String, bool) {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_omav"))
+        .args(args)
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("omav runs");
+    child
+        .stdin
+        .take()
+        .expect("stdin")
+        .write_all(stdin.as_bytes())
+        .expect("write stdin");
+    let out = child.wait_with_output().expect("omav ends");
+    (
+        String::from_utf8(out.stdout).expect("utf8"),
+        out.status.success(),
+    )
+}
+
+#[test]
+fn alloc_answers_every_line_in_order() {
+    let input = concat!(
+        "{\"force\":[0,0,46.5975],\"torque\":[0,0,0]}\n",
+        "not json\n",
+        "{\"force\":[1,2],\"torque\":[0,0,0]}\n",
+        "{\"force\":[3,0,46.6],\"torque\":[0,0.2,0]}\n",
+        "{\"force\":[0,0,500],\"torque\":[0,0,0]}\n",
+    );
+    for strategy in ["pinv", "clarabel", "realtime"] {
+        let (out, ok) = omav(&["alloc", "--strategy", strategy], input);
+        assert!(ok, "{strategy}");
+        let lines: Vec<serde_json::Value> = out
+            .lines()
+            .map(|l| serde_json::from_str(l).expect("each answer is JSON"))
+            .collect();
+        assert_eq!(lines.len(), 5, "{strategy}: {out}");
+        assert!(lines[1]["error"].is_string());
+        assert!(lines[2]["error"].is_string());
+        for i in [0, 3, 4] {
+            let l = &lines[i];
+            assert_eq!(l["rotor_speeds_rad_s"].as_array().unwrap().len(), 12);
+            assert_eq!(l["tilt_angles_rad"].as_array().unwrap().len(), 6);
+            assert_eq!(l["achieved_force"].as_array().unwrap().len(), 3);
+            assert_eq!(l["achieved_torque"].as_array().unwrap().len(), 3);
+            assert!(l["saturated"].is_boolean());
+        }
+        let fz = lines[0]["achieved_force"][2].as_f64().unwrap();
+        assert!((fz - 46.5975).abs() < 1e-3, "{strategy}: hover fz {fz}");
+        assert_eq!(lines[0]["saturated"], false);
+        // 500 N up is beyond 120 N of thrust.
+        assert_eq!(lines[4]["saturated"], true);
+    }
+}
+
+#[test]
+fn alloc_rate_limit_follows_dt() {
+    let input = "{\"force\":[20,0,46.6],\"torque\":[0,0,0]}\n".repeat(3);
+    let tilts = |dt: &str| -> Vec<Vec<f64>> {
+        let (out, ok) = omav(&["alloc", "--dt", dt], &input);
+        assert!(ok);
+        out.lines()
+            .map(|l| {
+                let v: serde_json::Value = serde_json::from_str(l).unwrap();
+                v["tilt_angles_rad"]
+                    .as_array()
+                    .unwrap()
+                    .iter()
+                    .map(|x| x.as_f64().unwrap())
+                    .collect()
+            })
+            .collect()
+    };
+    // Default dt is the control period (4 ms): at most 5 rad/s * 4 ms = 0.02 rad per line.
+    let limited = tilts("0.004");
+    for (k, line) in limited.iter().enumerate() {
+        for a in line {
+            assert!(a.abs() <= 0.02 * (k + 1) as f64 + 1e-9, "line {k}: {a}");
+        }
+    }
+    let free = tilts("0");
+    assert!(free[0].iter().any(|a| a.abs() > 0.1));
+}
+
+#[test]
+fn alloc_rejects_unknown_strategy() {
+    let (_, ok) = omav(&["alloc", "--strategy", "simplex"], "");
+    assert!(!ok);
+}
+
+#[test]
+fn bench_json_has_the_contract_fields() {
+    let (out, ok) = omav(
+        &[
+            "bench",
+            "--json",
+            "--solves",
+            "600",
+            "--reference-solves",
+            "60",
+            "--gap-samples",
+            "20",
+        ],
+        "",
+    );
+    assert!(ok, "{out}");
+    let v: serde_json::Value = serde_json::from_str(out.trim()).expect("JSON");
+    let rows = v["strategies"].as_array().expect("strategies");
+    let names: Vec<&str> = rows.iter().map(|r| r["name"].as_str().unwrap()).collect();
+    for n in ["pinv", "clarabel", "realtime"] {
+        assert!(names.contains(&n), "{names:?}");
+    }
+    for r in rows {
+        for f in [
+            "p50_us",
+            "p99_us",
+            "p999_us",
+            "max_us",
+            "mean_iterations",
+            "max_iterations",
+            "active_share",
+            "p50_active_us",
+            "p99_active_us",
+            "worst_objective_gap",
+            "max_constraint_violation_n",
+        ] {
+            assert!(r[f].is_number(), "{}: {f} missing in {r}", r["name"]);
+        }
+        assert!(r["max_constraint_violation_n"].as_f64().unwrap() <= 1e-6);
+    }
+    let rt = rows.iter().find(|r| r["name"] == "realtime").unwrap();
+    assert!(rt["worst_objective_gap"].as_f64().unwrap() <= 1e-6);
+}
