@@ -1,6 +1,10 @@
 //! The `omav` command-line program. Subcommands follow the contract in DESIGN.md.
 
+mod alloc_cmd;
+mod bench_cmd;
 mod capability;
+mod fit_plane;
+mod run_cmd;
 mod vehicle_cmd;
 
 use std::path::PathBuf;
@@ -22,23 +26,16 @@ struct Cli {
 enum Command {
     /// Prints the vehicle: a readable summary, or the JSON contract with --json.
     Vehicle(vehicle_cmd::VehicleArgs),
-    /// Allocation: JSON-line wrenches on stdin to rotor speeds and tilts (not built yet).
-    Alloc(PendingArgs),
-    /// Surface normal and distance from a PCD or PLY file (not built yet).
-    FitPlane(PendingArgs),
-    /// Runs a simulated experiment (not built yet).
-    Run(PendingArgs),
-    /// Lists the built-in scenarios (not built yet).
-    List(PendingArgs),
-    /// Allocation strategies head to head (not built yet).
-    Bench(PendingArgs),
-}
-
-/// Arguments of a subcommand that is not built yet (accepted and ignored).
-#[derive(Debug, clap::Args)]
-struct PendingArgs {
-    #[arg(trailing_var_arg = true, allow_hyphen_values = true, hide = true)]
-    rest: Vec<String>,
+    /// Allocation: JSON-line wrenches on stdin to rotor speeds and tilts.
+    Alloc(alloc_cmd::AllocArgs),
+    /// Surface normal and distance from a PCD or PLY file (JSON on stdout).
+    FitPlane(fit_plane::FitPlaneArgs),
+    /// Runs a simulated experiment: a built-in scenario, `all`, or a scenario file.
+    Run(run_cmd::RunArgs),
+    /// Lists the built-in scenarios.
+    List(run_cmd::ListArgs),
+    /// Allocation strategies head to head on seeded wrench sequences.
+    Bench(bench_cmd::BenchArgs),
 }
 
 /// Loads the vehicle from `--config`, or the embedded paper vehicle.
@@ -54,23 +51,15 @@ pub(crate) fn load_vehicle(config: Option<&PathBuf>) -> Result<Vehicle> {
     }
 }
 
-fn pending(name: &str) -> ExitCode {
-    #[allow(clippy::print_stderr)]
-    {
-        eprintln!("omav {name}: not implemented yet (see the open issues)");
-    }
-    ExitCode::from(2)
-}
-
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Vehicle(args) => vehicle_cmd::run(&args),
-        Command::Alloc(_) => return pending("alloc"),
-        Command::FitPlane(_) => return pending("fit-plane"),
-        Command::Run(_) => return pending("run"),
-        Command::List(_) => return pending("list"),
-        Command::Bench(_) => return pending("bench"),
+        Command::Alloc(args) => alloc_cmd::run(&args),
+        Command::FitPlane(args) => fit_plane::run(&args),
+        Command::Run(args) => run_cmd::run_cmd(&args),
+        Command::List(args) => run_cmd::list(&args),
+        Command::Bench(args) => bench_cmd::run(&args),
     };
     match result {
         Ok(code) => code,
