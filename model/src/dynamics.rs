@@ -61,7 +61,10 @@ impl Wrench {
     /// True when every component is finite.
     #[must_use]
     pub fn is_finite(&self) -> bool {
-        self.force.iter().chain(self.torque.iter()).all(|x| x.is_finite())
+        self.force
+            .iter()
+            .chain(self.torque.iter())
+            .all(|x| x.is_finite())
     }
 }
 
@@ -93,7 +96,8 @@ impl RigidBody {
         let mut m = Matrix6::zeros();
         m.fixed_view_mut::<3, 3>(0, 0)
             .copy_from(&(Matrix3::identity() * self.mass_kg));
-        m.fixed_view_mut::<3, 3>(3, 3).copy_from(&self.inertia_kg_m2);
+        m.fixed_view_mut::<3, 3>(3, 3)
+            .copy_from(&self.inertia_kg_m2);
         m
     }
 

@@ -176,8 +176,8 @@ impl Vehicle {
     #[must_use]
     pub fn camera_rotation_body(&self) -> Matrix3<f64> {
         let q = self.camera.orientation_in_tool_xyzw;
-        let quat = crate::so3::quat_from_xyzw(q)
-            .unwrap_or_else(|_| nalgebra::UnitQuaternion::identity());
+        let quat =
+            crate::so3::quat_from_xyzw(q).unwrap_or_else(|_| nalgebra::UnitQuaternion::identity());
         self.tool_rotation_body() * crate::so3::quat_to_matrix(&quat)
     }
 
@@ -241,7 +241,9 @@ mod tests {
             x[2 * i + 1] = 1.0;
         }
         let w = &a * nalgebra::DVector::from_row_slice(&x);
-        assert!((w - nalgebra::DVector::from_row_slice(&[0.0, 0.0, 6.0, 0.0, 0.0, 0.0])).norm() < 1e-12);
+        assert!(
+            (w - nalgebra::DVector::from_row_slice(&[0.0, 0.0, 6.0, 0.0, 0.0, 0.0])).norm() < 1e-12
+        );
     }
 
     #[test]

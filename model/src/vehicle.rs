@@ -647,7 +647,10 @@ fn validate_arm(i: usize, arm: &Arm) -> Result<(), ModelError> {
     let p = |name: &str| format!("arms[{i}].{name}");
     finite3(&p("position_m"), &arm.position_m)?;
     let e = unit3(&p("tilt_axis"), &arm.tilt_axis)?;
-    let z = unit3(&p("thrust_axis_at_zero_tilt"), &arm.thrust_axis_at_zero_tilt)?;
+    let z = unit3(
+        &p("thrust_axis_at_zero_tilt"),
+        &arm.thrust_axis_at_zero_tilt,
+    )?;
     let dot = e.dot(&z);
     if dot.abs() > PERPENDICULAR_TOLERANCE {
         return Err(ModelError::NotPerpendicular {

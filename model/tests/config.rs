@@ -43,8 +43,8 @@ fn toml_round_trip_is_exact() {
 
 #[test]
 fn partial_file_overrides_only_what_it_names() {
-    let v = Vehicle::from_toml_str("mass_kg = 5.2\n[tool]\nphi_t_rad = 0.5235987755982988\n")
-        .unwrap();
+    let v =
+        Vehicle::from_toml_str("mass_kg = 5.2\n[tool]\nphi_t_rad = 0.5235987755982988\n").unwrap();
     assert_eq!(v.mass_kg, 5.2);
     assert!((v.tool.phi_t_rad.to_degrees() - 30.0).abs() < 1e-12);
     assert_eq!(v.tool.length_m, Vehicle::bodie2019().tool.length_m);
@@ -58,7 +58,10 @@ fn hover_is_reachable_within_limits() {
     let share = v.weight_n() / v.group_count() as f64;
     let mut speeds = Vec::new();
     for arm in &v.arms {
-        assert!(share <= arm.thrust_max_n(), "share {share} N over the limit");
+        assert!(
+            share <= arm.thrust_max_n(),
+            "share {share} N over the limit"
+        );
         assert!(share >= arm.thrust_min_n());
         let w = arm.speed_for_thrust(share);
         for r in &arm.rotors {
@@ -120,16 +123,19 @@ fn bad_values_are_named() {
     rejects(|v| v.inertia_kg_m2[0][1] = 0.05, "symmetric");
     rejects(|v| v.inertia_kg_m2[2][2] = 0.5, "triangle inequality");
     rejects(|v| v.arms.clear(), "arms");
-    rejects(|v| v.arms[2].tilt_axis = [0.0, 0.0, 0.0], "arms[2].tilt_axis");
-    rejects(|v| v.arms[1].tilt_axis = [2.0, 0.0, 0.0], "arms[1].tilt_axis");
+    rejects(
+        |v| v.arms[2].tilt_axis = [0.0, 0.0, 0.0],
+        "arms[2].tilt_axis",
+    );
+    rejects(
+        |v| v.arms[1].tilt_axis = [2.0, 0.0, 0.0],
+        "arms[1].tilt_axis",
+    );
     rejects(
         |v| v.arms[3].thrust_axis_at_zero_tilt = [0.0, 0.6, 0.8],
         "arms[3].thrust_axis_at_zero_tilt",
     );
-    rejects(
-        |v| v.arms[0].tilt_axis = [0.0, 0.0, 1.0],
-        "perpendicular",
-    );
+    rejects(|v| v.arms[0].tilt_axis = [0.0, 0.0, 1.0], "perpendicular");
     rejects(
         |v| {
             v.arms[4].tilt_min_rad = 1.0;
@@ -137,7 +143,10 @@ fn bad_values_are_named() {
         },
         "arms[4].tilt_min_rad",
     );
-    rejects(|v| v.arms[0].tilt_rate_max_rad_s = 0.0, "arms[0].tilt_rate_max_rad_s");
+    rejects(
+        |v| v.arms[0].tilt_rate_max_rad_s = 0.0,
+        "arms[0].tilt_rate_max_rad_s",
+    );
     rejects(|v| v.arms[5].rotors.clear(), "arms[5].rotors");
     rejects(
         |v| {
@@ -149,19 +158,28 @@ fn bad_values_are_named() {
         |v| v.arms[0].rotors[0].thrust_coefficient = 0.0,
         "arms[0].rotors[0].thrust_coefficient",
     );
-    rejects(|v| v.arms[0].rotors[1].drag_sign = 0.5, "arms[0].rotors[1].drag_sign");
+    rejects(
+        |v| v.arms[0].rotors[1].drag_sign = 0.5,
+        "arms[0].rotors[1].drag_sign",
+    );
     rejects(|v| v.tool.phi_t_rad = 4.0, "tool.phi_t_rad");
     rejects(|v| v.tool.length_m = 0.0, "tool.length_m");
     rejects(
         |v| v.camera.orientation_in_tool_xyzw = [0.0, 0.0, 0.0, 2.0],
         "camera.orientation_in_tool_xyzw",
     );
-    rejects(|v| v.camera.fov_horizontal_rad = 4.0, "camera.fov_horizontal_rad");
+    rejects(
+        |v| v.camera.fov_horizontal_rad = 4.0,
+        "camera.fov_horizontal_rad",
+    );
     rejects(
         |v| v.allocation.wrench_weights[4] = 0.0,
         "allocation.wrench_weights[4]",
     );
-    rejects(|v| v.allocation.regularization = -1.0, "allocation.regularization");
+    rejects(
+        |v| v.allocation.regularization = -1.0,
+        "allocation.regularization",
+    );
 }
 
 #[test]
