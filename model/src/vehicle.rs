@@ -7,7 +7,7 @@
 //! place.
 
 use crate::ModelError;
-use crate::math::{cos, sin, sqrt};
+use crate::math::{cos, sin, sin_cos, sqrt};
 use alloc::format;
 use alloc::string::String;
 use alloc::vec;
@@ -165,7 +165,8 @@ impl Arm {
     /// Thrust axis `d(a) = cos(a) z + sin(a) (e x z)` at tilt `a` (rad), body frame.
     #[must_use]
     pub fn thrust_axis(&self, tilt_rad: f64) -> Vector3<f64> {
-        self.vertical_axis() * cos(tilt_rad) + self.lateral_axis() * sin(tilt_rad)
+        let (s, c) = sin_cos(tilt_rad);
+        self.vertical_axis() * c + self.lateral_axis() * s
     }
 
     /// Largest thrust of the group (all rotors at full speed), N.

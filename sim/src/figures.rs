@@ -67,24 +67,28 @@ pub fn draw_all(log: &Log, dir: &Path) -> Result<(), String> {
         &wrench,
         Some("in_contact"),
     )?;
+    let mut contact = vec![Panel {
+        y_label: "normal force [N]".into(),
+        series: vec![Series::solid("contact_force_n", "contact normal force")],
+    }];
+    let has_sensor = ["sensor_fx_n", "sensor_fy_n", "sensor_fz_n"]
+        .iter()
+        .any(|c| log.column(c).is_some_and(|v| v.iter().any(|x| *x != 0.0)));
+    if has_sensor {
+        contact.push(Panel {
+            y_label: "force sensor [N]".into(),
+            series: vec![
+                Series::solid("sensor_fx_n", "sensor fx"),
+                Series::solid("sensor_fy_n", "sensor fy"),
+                Series::solid("sensor_fz_n", "sensor fz"),
+            ],
+        });
+    }
     draw(
         log,
         &dir.join("contact.png"),
-        "contact force and sensor",
-        &[
-            Panel {
-                y_label: "normal force [N]".into(),
-                series: vec![Series::solid("contact_force_n", "contact normal force")],
-            },
-            Panel {
-                y_label: "sensor [N]".into(),
-                series: vec![
-                    Series::solid("sensor_fx_n", "sensor fx"),
-                    Series::solid("sensor_fy_n", "sensor fy"),
-                    Series::solid("sensor_fz_n", "sensor fz"),
-                ],
-            },
-        ],
+        "contact force (grey: contact)",
+        &contact,
         Some("in_contact"),
     )?;
     Ok(())

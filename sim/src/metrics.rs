@@ -24,6 +24,16 @@ fn rms(v: &[f64]) -> f64 {
     (v.iter().map(|x| x * x).sum::<f64>() / v.len() as f64).sqrt()
 }
 
+/// Mean and standard deviation; NaN for an empty set.
+fn mean_std(v: &[f64]) -> (f64, f64) {
+    if v.is_empty() {
+        return (f64::NAN, f64::NAN);
+    }
+    let mean = v.iter().sum::<f64>() / v.len() as f64;
+    let var = v.iter().map(|x| (x - mean) * (x - mean)).sum::<f64>() / v.len() as f64;
+    (mean, var.sqrt())
+}
+
 fn vec3(log: &Log, prefix: &str, suffix: &str, k: usize) -> Vector3<f64> {
     let c = |a: &str| {
         col(log, &format!("{prefix}{a}{suffix}"))
@@ -122,6 +132,33 @@ pub fn kind_metrics(s: &Scenario, v: &Vehicle, log: &Log, m: &mut Map<String, Va
                 contact_rows.iter().map(|&k| force[k]).sum::<f64>() / contact_rows.len() as f64
             };
             m.insert("mean_contact_force_n".into(), mean_f.into());
+            // Consistency of the force while drawing: the spread of the normal force once
+            // the impact of each touchdown has settled (2 s after the contact begins).
+            let time = col(log, "time_s");
+            let mut onset = f64::NEG_INFINITY;
+            let mut settled = Vec::new();
+            for k in 0..n {
+                if contact[k] > 0.5 {
+                    if k == 0 || contact[k - 1] <= 0.5 {
+                        onset = time[k];
+                    }
+                    if time[k] - onset >= 2.0 {
+                        settled.push(force[k]);
+                    }
+                }
+            }
+            let (mean_s, std_s) = mean_std(&settled);
+            m.insert("settled_contact_force_mean_n".into(), mean_s.into());
+            m.insert("settled_contact_force_std_n".into(), std_s.into());
+            m.insert(
+                "settled_contact_force_cv".into(),
+                if mean_s > 0.0 {
+                    std_s / mean_s
+                } else {
+                    f64::NAN
+                }
+                .into(),
+            );
         }
         ScenarioKind::ContactNdt => {
             let measuring = col(log, "measuring");

@@ -501,7 +501,7 @@ pub fn run(scenario: &Scenario, base_dir: &Path, opts: &RunOptions) -> Result<Ru
             attitude: world.state.attitude,
             angular_velocity_rad_s: world.state.angular_velocity_rad_s,
         };
-        let estimate = sensor.update(truth, physics_dt);
+        let estimate = sensor.update(truth);
         if step % control_every == 0 {
             let r_est = estimate.attitude.to_rotation_matrix().into_inner();
             let state = CtrlState {

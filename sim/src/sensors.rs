@@ -146,13 +146,8 @@ impl StateSensor {
 
     /// Feeds the truth at time `truth.time_s` (call every physics step) and returns the
     /// current (held) estimate.
-    pub fn update(&mut self, truth: StateEstimate, dt: f64) -> StateEstimate {
+    pub fn update(&mut self, truth: StateEstimate) -> StateEstimate {
         let c = &self.config;
-        let sq = dt.sqrt();
-        for k in 0..3 {
-            self.drift_position_m[k] += c.position_drift_m_sqrt_s * sq * self.rng.normal();
-        }
-        self.drift_yaw_rad += c.yaw_drift_rad_sqrt_s * sq * self.rng.normal();
         self.history.push_back(truth);
         while self
             .history
@@ -173,6 +168,23 @@ impl StateSensor {
         }
         let due = truth.time_s - self.last_output_s >= 1.0 / c.rate_hz - 1e-9;
         if due || self.output.is_none() {
+            // The random walk is only seen at the outputs: advance it over the time since the
+            // last one (the same distribution as stepping it every physics step, for less).
+            let elapsed = if self.last_output_s.is_finite() {
+                (truth.time_s - self.last_output_s).max(0.0)
+            } else {
+                0.0
+            };
+            let sq = elapsed.sqrt();
+            let (sp, sy) = (c.position_drift_m_sqrt_s, c.yaw_drift_rad_sqrt_s);
+            if sp > 0.0 {
+                for k in 0..3 {
+                    self.drift_position_m[k] += sp * sq * self.rng.normal();
+                }
+            }
+            if sy > 0.0 {
+                self.drift_yaw_rad += sy * sq * self.rng.normal();
+            }
             self.last_output_s = truth.time_s;
             let delayed = *self.history.front().unwrap_or(&truth);
             self.output = Some(self.corrupt(delayed, truth.time_s));
@@ -282,7 +294,7 @@ mod tests {
         let mut changes = 0;
         for k in 0..5000 {
             let t = k as f64 * dt;
-            let e = s.update(truth(t), dt);
+            let e = s.update(truth(t));
             if last != Some(e.position_m) {
                 changes += 1;
                 last = Some(e.position_m);
@@ -311,7 +323,7 @@ mod tests {
         for seed in 0..20 {
             let mut s = StateSensor::new(cfg.clone(), seed);
             for k in 0..60_000 {
-                s.update(truth(k as f64 * 1e-3), 1e-3);
+                s.update(truth(k as f64 * 1e-3));
             }
             drifts.push(s.drift().0.x);
         }
