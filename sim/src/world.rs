@@ -64,6 +64,8 @@ pub struct World {
     pub max_substeps_taken: usize,
     tip_body_from_com: Vector3<f64>,
     tip_mass_kg: f64,
+    /// The state `contacts` was computed for.
+    contacts_state: Option<BodyState>,
 }
 
 impl World {
@@ -102,6 +104,7 @@ impl World {
             max_substeps_taken: 0,
             tip_body_from_com,
             tip_mass_kg,
+            contacts_state: None,
         }
     }
 
@@ -141,14 +144,17 @@ impl World {
         let radius = self.vehicle.tool.tip_radius_m;
         let tip_b = self.tip_body_from_com;
 
-        // Sub-steps from the contact state at the start of the step.
-        let tip = self.state.point_world(&tip_b);
-        let tip_v = self.state.point_velocity_world(&tip_b);
-        self.environment
-            .tip_contacts(self.time_s, &tip, &tip_v, radius, &mut self.scratch);
+        // Sub-steps from the contact state at the start of the step: the contacts recorded at
+        // the end of the previous step, unless the state was changed from outside since.
+        if self.contacts_state != Some(self.state) {
+            let tip = self.state.point_world(&tip_b);
+            let tip_v = self.state.point_velocity_world(&tip_b);
+            self.environment
+                .tip_contacts(self.time_s, &tip, &tip_v, radius, &mut self.contacts);
+        }
         let stable = self
             .environment
-            .stable_step_s(&self.scratch, self.tip_mass_kg);
+            .stable_step_s(&self.contacts, self.tip_mass_kg);
         let n = if stable.is_finite() {
             ((dt / stable).ceil() as usize).clamp(1, self.max_substeps)
         } else {
@@ -181,6 +187,7 @@ impl World {
         let tip_v = self.state.point_velocity_world(&tip_b);
         self.environment
             .tip_contacts(self.time_s, &tip, &tip_v, radius, &mut self.contacts);
+        self.contacts_state = Some(self.state);
     }
 
     /// Total contact force on the tool now, world frame, N.
