@@ -333,6 +333,38 @@ const LOG_COLUMNS: &[&str] = &[
     "planner_phase", "planner_in_contact", "fit_count", "normal_error_rad", "distance_error_m",
 ];
 
+/// The value of `x` plus a multiple of 2 pi that lies nearest `reference`.
+fn near(reference: f64, x: f64) -> f64 {
+    x + std::f64::consts::TAU * ((reference - x) / std::f64::consts::TAU).round()
+}
+
+/// Roll, pitch and yaw of the log made continuous (no 2 pi jumps in logs and plots, e.g. when
+/// the vehicle flies inverted and roll crosses +-pi): the true angles across samples, the
+/// estimate and the set point onto the true ones. Metrics compare angles through
+/// `wrap_angle`, so they are unaffected.
+#[derive(Debug, Default)]
+struct Unwrap {
+    last: Option<(f64, f64, f64)>,
+}
+
+impl Unwrap {
+    fn truth(&mut self, a: (f64, f64, f64)) -> (f64, f64, f64) {
+        let out = match self.last {
+            Some(p) => (near(p.0, a.0), near(p.1, a.1), near(p.2, a.2)),
+            None => a,
+        };
+        self.last = Some(out);
+        out
+    }
+
+    fn onto_truth(&self, a: (f64, f64, f64)) -> (f64, f64, f64) {
+        match self.last {
+            Some(p) => (near(p.0, a.0), near(p.1, a.1), near(p.2, a.2)),
+            None => a,
+        }
+    }
+}
+
 fn rpy(r: &Matrix3<f64>) -> (f64, f64, f64) {
     nalgebra::Rotation3::from_matrix_unchecked(*r).euler_angles()
 }
@@ -475,6 +507,7 @@ pub fn run(scenario: &Scenario, base_dir: &Path, opts: &RunOptions) -> Result<Ru
     let mut saturated_now = false;
 
     let mut thrusts = vec![0.0; vehicle.group_count()];
+    let mut unwrapped = Unwrap::default();
     for step in 0..steps {
         let t = world.time_s;
         while next_fault < faults.len() && faults[next_fault].time_s <= t {
@@ -586,10 +619,10 @@ pub fn run(scenario: &Scenario, base_dir: &Path, opts: &RunOptions) -> Result<Ru
         }
         if step % log_every == 0 {
             let rt = world.state.rotation();
-            let (tr, tp, ty) = rpy(&rt);
+            let (tr, tp, ty) = unwrapped.truth(rpy(&rt));
             let re = estimate.attitude.to_rotation_matrix().into_inner();
-            let (er, ep, ey) = rpy(&re);
-            let (sr, sp, sy) = rpy(&reference.setpoint.attitude);
+            let (er, ep, ey) = unwrapped.onto_truth(rpy(&re));
+            let (sr, sp, sy) = unwrapped.onto_truth(rpy(&reference.setpoint.attitude));
             let qt = world.state.attitude;
             let qs = quat_of(&reference.setpoint.attitude);
             let att_err =
