@@ -364,19 +364,6 @@ pub trait Allocator: core::fmt::Debug {
     }
 }
 
-/// The check every strategy runs first: `Some(info)` when the call must be rejected.
-pub(crate) fn reject(
-    problem: &ReferenceProblem,
-    wrench: &[f64; 6],
-    out: &AllocationOutput,
-) -> Option<AllocationInfo> {
-    if !wrench.iter().all(|w| w.is_finite()) || !problem.output_fits(out) {
-        Some(AllocationInfo::invalid())
-    } else {
-        None
-    }
-}
-
 /// The strategies by name.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]

@@ -36,12 +36,10 @@ impl Allocator for Pinv {
     }
 
     fn allocate(&mut self, wrench: &[f64; 6], out: &mut AllocationOutput) -> AllocationInfo {
-        if let Some(info) = crate::reject(&self.problem, wrench, out) {
-            return info;
-        }
-        self.problem.prepare_step();
-        self.problem.unconstrained(wrench, &mut self.y);
-        let active = !self.problem.feasible(&self.y);
+        let active = match self.problem.begin(wrench, out, &mut self.y) {
+            Ok(active) => active,
+            Err(info) => return info,
+        };
         if active {
             self.problem.project_all(&mut self.y);
         }

@@ -699,6 +699,24 @@ impl ReferenceProblem {
 
     /// Computes this step's sets from the previous tilts. Allocation-free; trigonometry only
     /// where a range end bounds the wedge.
+    /// The start every strategy shares: rejects a non-finite wrench or a wrongly sized output
+    /// (`Err` with the info to return, the output untouched), prepares this step's sets and
+    /// writes the unconstrained optimum `P w` into `y`; `Ok(active)` tells whether it leaves
+    /// some group's set (some constraint is active at the optimum).
+    pub(crate) fn begin(
+        &mut self,
+        wrench: &Vec6,
+        out: &AllocationOutput,
+        y: &mut [f64],
+    ) -> Result<bool, AllocationInfo> {
+        if !wrench.iter().all(|w| w.is_finite()) || !self.output_fits(out) {
+            return Err(AllocationInfo::invalid());
+        }
+        self.prepare_step();
+        self.unconstrained(wrench, y);
+        Ok(!self.feasible(y))
+    }
+
     pub(crate) fn prepare_step(&mut self) {
         for i in 0..self.n {
             let g = &self.groups[i];

@@ -581,15 +581,14 @@ impl Allocator for Realtime {
     }
 
     fn allocate(&mut self, wrench: &[f64; 6], out: &mut AllocationOutput) -> AllocationInfo {
-        if let Some(info) = crate::reject(&self.problem, wrench, out) {
-            return info;
-        }
         if self.revision != self.problem.revision {
             self.refresh();
         }
-        self.problem.prepare_step();
-        self.problem.unconstrained(wrench, &mut self.y);
-        if self.problem.feasible(&self.y) {
+        let active = match self.problem.begin(wrench, out, &mut self.y) {
+            Ok(active) => active,
+            Err(info) => return info,
+        };
+        if !active {
             // Fast path: the unconstrained optimum is feasible, hence optimal.
             self.have_u = false;
             let mut info = self

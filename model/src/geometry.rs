@@ -18,7 +18,7 @@
 //!
 //! `A` does not depend on the tilt angles: they are read back as `a_i = atan2(lat, vert)`.
 
-use crate::math::{cos, sin, sqrt};
+use crate::math::{cos, sin};
 use crate::{ModelError, Vehicle, Wrench};
 use alloc::format;
 use nalgebra::{Dyn, Matrix3, OMatrix, U6, Vector3, Vector6};
@@ -193,12 +193,6 @@ impl Vehicle {
     #[must_use]
     pub fn hover_thrust_share(&self) -> f64 {
         self.weight_n() / self.total_thrust_max_n()
-    }
-
-    /// Euclidean norm helper used in summaries: `|x_i|` for each group of `x`, N.
-    #[must_use]
-    pub fn group_force_n(x: &[f64], i: usize) -> f64 {
-        sqrt(x[2 * i] * x[2 * i] + x[2 * i + 1] * x[2 * i + 1])
     }
 }
 

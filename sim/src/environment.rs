@@ -26,7 +26,7 @@
 
 use std::path::Path;
 
-use nalgebra::{UnitQuaternion, Vector3};
+use nalgebra::Vector3;
 use parry3d_f64::math::{Pose, Vector as GVec};
 use parry3d_f64::query::{PointQuery, PointQueryWithLocation, Ray, RayCast};
 use parry3d_f64::shape::{Cuboid, HalfSpace, TriMesh};
@@ -679,12 +679,6 @@ pub fn parse_obj(text: &str) -> Result<MeshData, String> {
         }
     }
     Ok((v, t))
-}
-
-/// The attitude `R_Wb` that levels the body: helper for scenario starts.
-#[must_use]
-pub fn level() -> UnitQuaternion<f64> {
-    UnitQuaternion::identity()
 }
 
 #[cfg(test)]

@@ -111,9 +111,7 @@ fn summary(v: &Vehicle) -> String {
         let _ = write!(line, " {n} {f:.1}");
     }
     s.push_str(&line);
-    if let Some(note) = capability::limits_note(v) {
-        let _ = write!(s, "\n  ({note})");
-    }
+
     s
 }
 
