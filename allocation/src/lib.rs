@@ -153,6 +153,7 @@ pub mod linalg;
 #[cfg(feature = "osqp")]
 mod osqp_impl;
 mod pinv;
+mod primal;
 pub mod problem;
 mod realtime;
 
@@ -294,8 +295,8 @@ impl Default for AllocatorSettings {
             saturation_tolerance: 1e-3,
             max_iterations: 30,
             line_search_max: 30,
-            gap_tolerance_rel: 1e-20,
-            gap_tolerance_abs: 1e-30,
+            gap_tolerance_rel: 1e-15,
+            gap_tolerance_abs: 1e-24,
             polygon_sides: 16,
         }
     }

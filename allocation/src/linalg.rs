@@ -82,6 +82,21 @@ impl Mat6 {
 }
 
 impl Chol6 {
+    /// The forward half of a solve: `L^-1 b` (so `b^T S^-1 c = (L^-1 b) . (L^-1 c)`).
+    #[inline]
+    #[must_use]
+    pub fn forward(&self, b: &Vec6) -> Vec6 {
+        let mut y = [0.0; 6];
+        for i in 0..6 {
+            let mut s = b[i];
+            for k in 0..i {
+                s -= self.l[i][k] * y[k];
+            }
+            y[i] = s * self.inv_diag[i];
+        }
+        y
+    }
+
     /// Solves `S x = b`.
     #[inline]
     #[must_use]
@@ -103,6 +118,54 @@ impl Chol6 {
             x[i] = s * self.inv_diag[i];
         }
         x
+    }
+}
+
+/// In-place Cholesky factorization of the `m x m` symmetric matrix `a` (row-major, lower
+/// triangle read, `L` written there, the strict upper triangle untouched). Returns false when
+/// a pivot is not positive or not finite.
+#[must_use]
+pub fn cholesky_in_place(a: &mut [f64], m: usize) -> bool {
+    if a.len() < m * m {
+        return false;
+    }
+    for j in 0..m {
+        let mut d = a[j * m + j];
+        for k in 0..j {
+            d -= a[j * m + k] * a[j * m + k];
+        }
+        if !(d > 0.0) || !d.is_finite() {
+            return false;
+        }
+        let ljj = sqrt(d);
+        a[j * m + j] = ljj;
+        let inv = 1.0 / ljj;
+        for i in j + 1..m {
+            let mut s = a[i * m + j];
+            for k in 0..j {
+                s -= a[i * m + k] * a[j * m + k];
+            }
+            a[i * m + j] = s * inv;
+        }
+    }
+    true
+}
+
+/// Solves `L L^T x = b` in place in `b` with the factor of [`cholesky_in_place`].
+pub fn cholesky_solve_in_place(l: &[f64], m: usize, b: &mut [f64]) {
+    for i in 0..m {
+        let mut s = b[i];
+        for k in 0..i {
+            s -= l[i * m + k] * b[k];
+        }
+        b[i] = s / l[i * m + i];
+    }
+    for i in (0..m).rev() {
+        let mut s = b[i];
+        for k in i + 1..m {
+            s -= l[k * m + i] * b[k];
+        }
+        b[i] = s / l[i * m + i];
     }
 }
 
@@ -134,6 +197,43 @@ mod tests {
             }
             assert!((r - b[i]).abs() < 1e-12, "row {i}: {r} vs {}", b[i]);
         }
+    }
+
+    #[test]
+    fn dense_cholesky_matches_the_6x6_one() {
+        let mut s = Mat6::zero();
+        for v in [
+            [1.0, 2.0, 0.0, 0.5, -1.0, 0.3],
+            [0.0, 1.0, 3.0, -0.5, 0.2, 0.1],
+            [2.0, 0.0, 1.0, 0.0, 0.7, -0.4],
+        ] {
+            s.add_outer(&v, 1.0);
+        }
+        for k in 0..6 {
+            s.m[k][k] += 0.1;
+        }
+        let mut a = [0.0; 36];
+        for i in 0..6 {
+            for j in 0..=i {
+                a[i * 6 + j] = s.m[i][j];
+            }
+        }
+        assert!(cholesky_in_place(&mut a, 6));
+        let b = [1.0, -2.0, 0.5, 3.0, 0.0, -1.0];
+        let mut x = b;
+        cholesky_solve_in_place(&a, 6, &mut x);
+        let chol = s.cholesky().unwrap();
+        let x6 = chol.solve(&b);
+        let f = chol.forward(&b);
+        // b^T S^-1 b two ways.
+        let q1: f64 = f.iter().map(|v| v * v).sum();
+        let q2: f64 = b.iter().zip(&x6).map(|(u, v)| u * v).sum();
+        assert!((q1 - q2).abs() < 1e-10 * q2.abs());
+        for i in 0..6 {
+            assert!((x[i] - x6[i]).abs() < 1e-12 * (1.0 + x6[i].abs()), "{i}");
+        }
+        let mut bad = [1.0, 2.0, 2.0, 1.0];
+        assert!(!cholesky_in_place(&mut bad, 2));
     }
 
     #[test]

@@ -1,46 +1,122 @@
-//! `realtime`: the exact solver of the reference problem by a globalized semismooth Newton
-//! method on its 6-dimensional dual (see the crate docs for the math and the reasons).
+//! `realtime`: the exact solver of the reference problem by an active set on the wedge edges
+//! around a projected Newton method on the dual of the disc multipliers (see the crate docs for
+//! the math and the reasons).
 //!
-//! Per call: the fast path `y = P w` and a membership check; when a set is violated, Newton
-//! iterations on `u` (eqs. (D1)-(D3) of the crate docs), each a `2n x 6` product, `n`
-//! projections, a 6 x 6 assembly and Cholesky solve, and an Armijo line search. Deterministic
-//! (no randomness, no timing), allocation-free, `no_std`.
+//! Per call: the fast path `y = P w` and a membership check; when a set is violated, each
+//! group gets a mode (free, on one wedge edge, at the apex) and Newton iterations on the disc
+//! multipliers `mu` solve the problem restricted to those modes (eqs. (M1)-(M4) of the crate
+//! docs); the modes are then checked against the edge multipliers and the edges, and changed
+//! where they are wrong. Each evaluation of `mu` is one 6 x 6 assembly, Cholesky and solve;
+//! each Newton step adds an `m x m` system over the `m` groups whose disc is active.
+//! Deterministic (no randomness, no timing), allocation-free, `no_std`.
 //!
 //! **Weakness**: the work of an active call grows with how far the warm start is from the
-//! solution: on independent random wrenches it needs several iterations where a smooth
-//! trajectory needs one or two. The iteration cap bounds the time; if it is hit, the output is
-//! feasible with a certified gap but flagged [`Status::MaxIterations`].
+//! solution; on independent random wrenches far outside the attainable set a cold start needs
+//! several steps. Every phase is capped; past the caps the output is feasible with the best
+//! certified gap and flagged [`Status::MaxIterations`].
 
-use crate::linalg::{Mat6, Vec6};
-use crate::problem::{Jacobian, ReferenceProblem, SetKind};
+use crate::linalg::{Chol6, Mat6, Vec6, cholesky_in_place, cholesky_solve_in_place};
+use crate::primal::{PMode, Primal, PrimalOutcome, edge_of, half_plane};
+use crate::problem::{GroupSet, ReferenceProblem, SetKind};
 use crate::{
     AllocError, AllocationInfo, AllocationOutput, Allocator, AllocatorSettings, Certificate, Status,
 };
 use alloc::vec;
 use alloc::vec::Vec;
 use omav_model::Vehicle;
+use omav_model::math::sqrt;
 
-/// Armijo sufficient-decrease constant.
+/// Armijo sufficient-increase constant.
 const ARMIJO: f64 = 1e-4;
-/// A step cut below this by the line search marks a stall of the dual Newton phase.
-const STALL_STEP: f64 = 1.0 / 64.0;
+/// A stall at the rounding level is accepted when the gap is below this share of `F`.
+const LOOSE_GAP_REL: f64 = 1e-12;
+/// Mode changes per call before the fallback takes over (times the group count, plus 2).
+const MODE_ROUNDS_PER_GROUP: u32 = 2;
+/// Largest change of `log Lambda_i` in one multiplicative step (a factor of about 1100).
+const LOG_STEP_MAX: f64 = 7.0;
+/// Backtracking steps tried on a multiplicative step before the plain step.
+const MULTIPLICATIVE_TRIES: u32 = 4;
+/// An edge counts as violated beyond this share of the group's radius.
+const EDGE_TOL_REL: f64 = 1e-10;
+
+/// Where a group's force lies in the problem restricted by the active set.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Mode {
+    /// In the plane: both coordinates free (only the disc may bind).
+    Free,
+    /// On the line of one wedge edge (`hi` or not), or on the line of a ray.
+    Edge {
+        /// The edge at the highest tilt (`false`: the lowest; rays use `true`).
+        hi: bool,
+    },
+    /// At the origin.
+    Apex,
+}
+
+/// The dual function at one multiplier vector.
+#[derive(Debug, Clone, Copy)]
+struct Eval {
+    /// Dual value `d(mu)` of the restricted problem (a lower bound on its optimum).
+    d: f64,
+    /// Cholesky factor of `S = W^-1 + sum_i A_i Q_i Q_i^T A_i^T / Lambda_i`.
+    chol: Chol6,
+    /// `u = S^-1 w = W (w - A y)`, the weighted wrench error.
+    u: Vec6,
+}
+
+/// How a Newton run ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Outcome {
+    /// Gap below the tolerance.
+    Converged,
+    /// No step was accepted (rounding level or a hard case).
+    Stalled,
+    /// The iteration cap.
+    Capped,
+    /// A factorization failed.
+    Numerical,
+}
 
 /// The real-time allocator (see the module docs).
 #[derive(Debug, Clone)]
 pub struct Realtime {
     problem: ReferenceProblem,
     revision: u64,
-    /// `(c_lat c_lat^T + c_vert c_vert^T) / lambda` per group (lower triangles).
+    /// `A_i A_i^T` per group (lower triangles), for free groups.
     g_blocks: Vec<Mat6>,
+    /// This step's restriction per group: mode, the line's direction and its column `A_i d`,
+    /// and `G_i = A_i Q_i Q_i^T A_i^T`.
+    mode: Vec<Mode>,
+    line_dir: Vec<[f64; 2]>,
+    line_col: Vec<Vec6>,
+    g_step: Vec<Mat6>,
+    /// Disc multipliers (current, trial).
+    mu: Vec<f64>,
+    mu_try: Vec<f64>,
+    /// The primal method and the previous step's solution (its warm start).
+    primal: Primal,
+    primal_iterations: u32,
+    y_prev: Vec<f64>,
+    have_prev: bool,
+    /// `Lambda_i = lambda + mu_i` per group (current, trial).
+    lam: Vec<f64>,
+    lam_try: Vec<f64>,
+    /// Primal `y(mu)` (current, trial) and its projection onto the sets.
     y: Vec<f64>,
     y_try: Vec<f64>,
-    jac: Vec<Jacobian>,
-    jac_try: Vec<Jacobian>,
-    u: Vec6,
-    have_u: bool,
+    y_proj: Vec<f64>,
+    /// Dual gradient per group: `1/2 (|y_i|^2 - r_i^2)`.
+    grad: Vec<f64>,
+    /// Newton system over the free multipliers: their groups, `L^-1 A_i y_i / Lambda_i`,
+    /// the matrix, the right-hand side and the step.
+    free: Vec<usize>,
+    zcols: Vec<Vec6>,
+    mat: Vec<f64>,
+    rhs: Vec<f64>,
+    step: Vec<f64>,
     /// Barrier method buffers: point, gradient, direction, 2 x 2 inverse blocks.
     yb: Vec<f64>,
-    grad: Vec<f64>,
+    bgrad: Vec<f64>,
     dir: Vec<f64>,
     dinv: Vec<[f64; 3]>,
     max_iterations: u32,
@@ -55,220 +131,600 @@ pub struct Realtime {
     tol_abs: f64,
 }
 
-/// The dual function and its certificate at one point.
-#[derive(Debug, Clone, Copy)]
-struct Eval {
-    phi: f64,
-    primal: f64,
-    gap: f64,
-    g: Vec6,
+/// A mode valid for the set (a warm start from a step with other sets is sanitized).
+fn sanitize(set: &GroupSet, m: Mode) -> Mode {
+    match (set.kind, m) {
+        (SetKind::Zero, _) => Mode::Apex,
+        (SetKind::Disc, _) => Mode::Free,
+        (SetKind::Ray, Mode::Apex) => Mode::Apex,
+        (SetKind::Ray, _) => Mode::Edge { hi: true },
+        (SetKind::Wedge, Mode::Apex) if half_plane(set) => Mode::Edge { hi: true },
+        (SetKind::Wedge, m) => m,
+    }
 }
 
-fn evaluate(p: &ReferenceProblem, u: &Vec6, w: &Vec6, y: &mut [f64], jac: &mut [Jacobian]) -> Eval {
-    let inv_l = 1.0 / p.lambda;
+/// Evaluates the restricted dual at `mu` (eqs. (M2)-(M3)): writes `Lambda` and `y(mu)`.
+#[allow(clippy::too_many_arguments)]
+fn evaluate(
+    p: &ReferenceProblem,
+    g_step: &[Mat6],
+    mode: &[Mode],
+    line_dir: &[[f64; 2]],
+    line_col: &[Vec6],
+    mu: &[f64],
+    w: &Vec6,
+    y: &mut [f64],
+    lam: &mut [f64],
+) -> Option<Eval> {
+    let n = p.group_count();
+    let mut s = Mat6::zero();
+    for k in 0..6 {
+        s.m[k][k] = p.w_inv[k];
+    }
+    for i in 0..n {
+        let l = p.lambda + mu[i];
+        lam[i] = l;
+        if mode[i] != Mode::Apex {
+            s.add_scaled(&g_step[i], 1.0 / l);
+        }
+    }
+    let chol = s.cholesky()?;
+    let u = chol.solve(w);
+    // y_i = Q_i Q_i^T A_i^T u / Lambda_i, and d = L(y, mu) evaluated at it: with the
+    // rounding error e of y this is off by e^T (H + M) e / 2 only (second order), where the
+    // closed form 1/2 u^T W^-1 u + ... would be off to first order (measured: 5e-10
+    // relative when the disc-free groups do not span the wrench space).
     let mut ay = [0.0; 6];
-    let mut yy = 0.0;
-    for (i, set) in p.sets.iter().enumerate() {
+    let mut d = 0.0;
+    for i in 0..n {
+        let inv = 1.0 / lam[i];
+        let yi = match mode[i] {
+            Mode::Apex => [0.0, 0.0],
+            Mode::Free => {
+                let c0 = &p.cols[2 * i];
+                let c1 = &p.cols[2 * i + 1];
+                let mut s0 = 0.0;
+                let mut s1 = 0.0;
+                for k in 0..6 {
+                    s0 += c0[k] * u[k];
+                    s1 += c1[k] * u[k];
+                }
+                [s0 * inv, s1 * inv]
+            }
+            Mode::Edge { .. } => {
+                let a = &line_col[i];
+                let mut t = 0.0;
+                for k in 0..6 {
+                    t += a[k] * u[k];
+                }
+                t *= inv;
+                [t * line_dir[i][0], t * line_dir[i][1]]
+            }
+        };
+        y[2 * i] = yi[0];
+        y[2 * i + 1] = yi[1];
         let c0 = &p.cols[2 * i];
         let c1 = &p.cols[2 * i + 1];
-        let mut s0 = 0.0;
-        let mut s1 = 0.0;
         for k in 0..6 {
-            s0 += c0[k] * u[k];
-            s1 += c1[k] * u[k];
+            ay[k] += c0[k] * yi[0] + c1[k] * yi[1];
         }
-        let (x, j) = set.project([-s0 * inv_l, -s1 * inv_l]);
-        y[2 * i] = x[0];
-        y[2 * i + 1] = x[1];
-        jac[i] = j;
-        for k in 0..6 {
-            ay[k] += c0[k] * x[0] + c1[k] * x[1];
-        }
-        yy += x[0] * x[0] + x[1] * x[1];
+        let r = p.set(i).r;
+        d += 0.5 * (lam[i] * (yi[0] * yi[0] + yi[1] * yi[1]) - mu[i] * r * r);
     }
-    let mut primal = 0.5 * p.lambda * yy;
-    let mut phi = -0.5 * p.lambda * yy;
-    let mut gap = 0.0;
-    let mut g = [0.0; 6];
     for k in 0..6 {
-        let r = ay[k] - w[k];
-        primal += 0.5 * p.w[k] * r * r;
-        phi += -u[k] * r + 0.5 * p.w_inv[k] * u[k] * u[k];
-        g[k] = p.w_inv[k] * u[k] - r;
-        gap += 0.5 * p.w[k] * g[k] * g[k];
+        let e = ay[k] - w[k];
+        d += 0.5 * p.w[k] * e * e;
     }
-    Eval {
-        phi,
-        primal,
-        gap,
-        g,
+    if !d.is_finite() {
+        return None;
     }
+    Some(Eval { d, chol, u })
 }
 
 impl Realtime {
     fn refresh(&mut self) {
-        let inv_l = 1.0 / self.problem.lambda;
         for (i, gb) in self.g_blocks.iter_mut().enumerate() {
             *gb = Mat6::zero();
-            gb.add_outer(&self.problem.cols[2 * i], inv_l);
-            gb.add_outer(&self.problem.cols[2 * i + 1], inv_l);
+            gb.add_outer(&self.problem.cols[2 * i], 1.0);
+            gb.add_outer(&self.problem.cols[2 * i + 1], 1.0);
         }
-        self.have_u = false;
+        self.have_prev = false;
         self.revision = self.problem.revision;
     }
 
-    fn converged(&self, e: &Eval) -> bool {
-        e.gap <= self.tol_abs + self.tol_rel * e.primal
+    /// The restriction's data from the modes: line directions, columns and `G_i`.
+    fn setup_modes(&mut self) {
+        let p = &self.problem;
+        for i in 0..p.group_count() {
+            match self.mode[i] {
+                Mode::Apex => self.mu[i] = 0.0,
+                Mode::Free => self.g_step[i] = self.g_blocks[i],
+                Mode::Edge { hi } => {
+                    let (d, _) = edge_of(p.set(i), hi);
+                    let c0 = &p.cols[2 * i];
+                    let c1 = &p.cols[2 * i + 1];
+                    let mut a = [0.0; 6];
+                    for k in 0..6 {
+                        a[k] = c0[k] * d[0] + c1[k] * d[1];
+                    }
+                    self.line_dir[i] = d;
+                    self.line_col[i] = a;
+                    let mut g = Mat6::zero();
+                    g.add_outer(&a, 1.0);
+                    self.g_step[i] = g;
+                }
+            }
+        }
     }
 
-    /// The gap a stall at the rounding level may still accept: relative 1e-12 (absolute
-    /// 1e-20), far inside the 1e-6 objective target.
-    fn converged_loose(&self, e: &Eval) -> bool {
-        e.gap <= 1e-20 + 1e-12 * e.primal
+    /// Checks the modes at a solution of the restricted problem (its `u`): adds a violated
+    /// edge, drops an edge whose multiplier is negative, leaves the apex toward the edge whose
+    /// multiplier is negative, goes to the apex when a ray's force turns negative. Returns
+    /// true when some mode changed.
+    fn update_modes(&mut self, u: &Vec6) -> bool {
+        let p = &self.problem;
+        let mut changed = false;
+        for i in 0..p.group_count() {
+            let set = p.set(i);
+            if matches!(set.kind, SetKind::Zero | SetKind::Disc) {
+                continue;
+            }
+            let yi = [self.y[2 * i], self.y[2 * i + 1]];
+            let tol = EDGE_TOL_REL * set.r;
+            // g = A_i^T u = -grad_i F + lambda y_i: the force the objective pulls toward.
+            let c0 = &p.cols[2 * i];
+            let c1 = &p.cols[2 * i + 1];
+            let mut g = [0.0; 2];
+            for k in 0..6 {
+                g[0] += c0[k] * u[k];
+                g[1] += c1[k] * u[k];
+            }
+            let gtol = EDGE_TOL_REL * (sqrt(g[0] * g[0] + g[1] * g[1]) + p.lambda * set.r);
+            let new = match self.mode[i] {
+                Mode::Free => {
+                    let ph = yi[0] * set.n_hi[0] + yi[1] * set.n_hi[1];
+                    let pl = yi[0] * set.n_lo[0] + yi[1] * set.n_lo[1];
+                    if ph.max(pl) > tol {
+                        Mode::Edge { hi: ph >= pl }
+                    } else {
+                        Mode::Free
+                    }
+                }
+                Mode::Edge { hi } => {
+                    let (d, nrm) = edge_of(set, hi);
+                    let t = yi[0] * d[0] + yi[1] * d[1];
+                    if set.kind == SetKind::Ray {
+                        if t < -tol {
+                            Mode::Apex
+                        } else {
+                            Mode::Edge { hi }
+                        }
+                    } else if t < -tol && !half_plane(set) {
+                        Mode::Apex
+                    } else {
+                        // Edge multiplier nu = n . A_i^T u (n . y_i = 0 on the line).
+                        let nu = nrm[0] * g[0] + nrm[1] * g[1];
+                        if nu < -gtol {
+                            Mode::Free
+                        } else {
+                            Mode::Edge { hi }
+                        }
+                    }
+                }
+                Mode::Apex => {
+                    if set.kind == SetKind::Ray {
+                        // g = nu (-c): nu < 0 when the objective pulls along +c.
+                        if g[0] * set.c[0] + g[1] * set.c[1] > gtol {
+                            Mode::Edge { hi: true }
+                        } else {
+                            Mode::Apex
+                        }
+                    } else {
+                        // g = nu_hi n_hi + nu_lo n_lo (2 x 2, by Cramer).
+                        let (a, b) = (set.n_hi, set.n_lo);
+                        let det = a[0] * b[1] - a[1] * b[0];
+                        let nu_hi = (g[0] * b[1] - g[1] * b[0]) / det;
+                        let nu_lo = (a[0] * g[1] - a[1] * g[0]) / det;
+                        let scale = gtol * (1.0 + 1.0 / det.abs());
+                        if nu_hi.min(nu_lo) >= -scale || !det.is_finite() || det == 0.0 {
+                            Mode::Apex
+                        } else {
+                            // Release the edge with the more negative multiplier.
+                            Mode::Edge { hi: nu_hi >= nu_lo }
+                        }
+                    }
+                }
+            };
+            if new != self.mode[i] {
+                self.mode[i] = new;
+                changed = true;
+            }
+        }
+        changed
     }
 
-    /// Semismooth Newton on the dual from `u` (with `e` its evaluation, `self.y` its
-    /// primal), at most `max_it` iterations. With `give_up_on_stall`, returns early when a
-    /// line search has to cut the step below 1/64 (the sign of a nearly non-smooth dual:
-    /// many saturated groups). Returns (converged, iterations, numerical failure).
-    fn dual_newton(
-        &mut self,
-        u: &mut Vec6,
-        e: &mut Eval,
-        w: &Vec6,
-        max_it: u32,
-        give_up_on_stall: bool,
-    ) -> (bool, u32, bool) {
-        let inv_l = 1.0 / self.problem.lambda;
+    fn eval_current(&mut self, w: &Vec6) -> Option<Eval> {
+        evaluate(
+            &self.problem,
+            &self.g_step,
+            &self.mode,
+            &self.line_dir,
+            &self.line_col,
+            &self.mu,
+            w,
+            &mut self.y,
+            &mut self.lam,
+        )
+    }
+
+    fn eval_trial(&mut self, w: &Vec6) -> Option<Eval> {
+        evaluate(
+            &self.problem,
+            &self.g_step,
+            &self.mode,
+            &self.line_dir,
+            &self.line_col,
+            &self.mu_try,
+            w,
+            &mut self.y_try,
+            &mut self.lam_try,
+        )
+    }
+
+    fn accept_trial(&mut self) {
+        core::mem::swap(&mut self.mu, &mut self.mu_try);
+        core::mem::swap(&mut self.y, &mut self.y_try);
+        core::mem::swap(&mut self.lam, &mut self.lam_try);
+    }
+
+    /// Projects `y(mu)` onto the restricted sets (each group's disc: `y(mu)` already lies on
+    /// its mode's line or at the apex) into `y_proj`; returns its objective `F`.
+    fn certify(&mut self, w: &Vec6) -> f64 {
+        for i in 0..self.problem.group_count() {
+            let (a, b) = (self.y[2 * i], self.y[2 * i + 1]);
+            let r = self.problem.set(i).r;
+            let n2 = a * a + b * b;
+            let s = if n2 > r * r { r / sqrt(n2) } else { 1.0 };
+            self.y_proj[2 * i] = a * s;
+            self.y_proj[2 * i + 1] = b * s;
+        }
+        self.problem.objective_solver(&self.y_proj, w)
+    }
+
+    fn gap_met(&self, f: f64, d: f64) -> bool {
+        f - d <= self.tol_abs + self.tol_rel * f.abs()
+    }
+
+    fn gap_met_loose(&self, f: f64, d: f64) -> bool {
+        f - d <= self.tol_abs + LOOSE_GAP_REL * f.abs()
+    }
+
+    /// Projected Newton on the disc multipliers of the restricted problem from `self.mu`
+    /// (evaluated in `e`), at most `max_it` steps. Leaves `y_proj` certified against `e`.
+    /// Returns the outcome, the steps taken, and the final evaluation.
+    fn newton(&mut self, w: &Vec6, mut e: Eval, max_it: u32) -> (Outcome, u32, Eval) {
+        let n = self.problem.group_count();
         let mut iterations = 0;
         loop {
-            if self.converged(e) {
-                return (true, iterations, false);
+            let f = self.certify(w);
+            if self.gap_met(f, e.d) {
+                return (Outcome::Converged, iterations, e);
             }
             if iterations >= max_it {
-                return (false, iterations, false);
+                return (Outcome::Capped, iterations, e);
             }
             iterations += 1;
-            let p = &self.problem;
-            // Generalized Hessian W^-1 + (1/lambda) sum A_i J_i A_i^T.
-            let mut h = Mat6::zero();
-            for k in 0..6 {
-                h.m[k][k] = p.w_inv[k];
-            }
-            for (i, j) in self.jac.iter().enumerate() {
-                match *j {
-                    Jacobian::Identity => h.add_scaled(&self.g_blocks[i], 1.0),
-                    Jacobian::Arc { rho, e: d } => {
-                        h.add_scaled(&self.g_blocks[i], rho);
-                        let a = comb(&p.cols[2 * i], &p.cols[2 * i + 1], d);
-                        h.add_outer(&a, -rho * inv_l);
-                    }
-                    Jacobian::Edge { d } => {
-                        let b = comb(&p.cols[2 * i], &p.cols[2 * i + 1], d);
-                        h.add_outer(&b, inv_l);
-                    }
-                    Jacobian::Zero => {}
+            // Gradient (M4) and the free set: a multiplier at zero whose disc is not
+            // exceeded stays there (binding); the others move.
+            self.free.clear();
+            for i in 0..n {
+                if self.mode[i] == Mode::Apex {
+                    continue;
+                }
+                let yi = [self.y[2 * i], self.y[2 * i + 1]];
+                let r = self.problem.set(i).r;
+                let g = 0.5 * ((yi[0] * yi[0] + yi[1] * yi[1]) - r * r);
+                self.grad[i] = g;
+                if self.mu[i] <= 0.0 && g <= 0.0 {
+                    self.mu[i] = 0.0;
+                } else {
+                    self.free.push(i);
                 }
             }
-            let Some(chol) = h.cholesky() else {
-                return (false, iterations, true);
-            };
-            let mut step = chol.solve(&e.g);
-            let mut slope = 0.0;
-            for k in 0..6 {
-                step[k] = -step[k];
-                slope += e.g[k] * step[k];
+            let m = self.free.len();
+            if m == 0 {
+                return (Outcome::Stalled, iterations, e);
             }
-            if !(slope < 0.0) {
-                // No descent left in floating point: accept a gap at the rounding level.
-                return (self.converged_loose(e), iterations, !e.gap.is_finite());
-            }
-            let mut t: f64 = 1.0;
-            let mut accepted = false;
-            for _ in 0..=self.line_search_max {
-                let mut ut = [0.0; 6];
+            // Newton matrix D - Z^T Z over the free multipliers (M4).
+            for a in 0..m {
+                let i = self.free[a];
+                let inv = 1.0 / self.lam[i];
+                let c0 = &self.problem.cols[2 * i];
+                let c1 = &self.problem.cols[2 * i + 1];
+                let (y0, y1) = (self.y[2 * i], self.y[2 * i + 1]);
+                let mut v = [0.0; 6];
                 for k in 0..6 {
-                    ut[k] = u[k] + t * step[k];
+                    v[k] = (c0[k] * y0 + c1[k] * y1) * inv;
                 }
-                let et = evaluate(&self.problem, &ut, w, &mut self.y_try, &mut self.jac_try);
-                if et.phi <= e.phi + ARMIJO * t * slope {
-                    *u = ut;
-                    *e = et;
-                    core::mem::swap(&mut self.y, &mut self.y_try);
-                    core::mem::swap(&mut self.jac, &mut self.jac_try);
+                self.zcols[a] = e.chol.forward(&v);
+            }
+            for a in 0..m {
+                let i = self.free[a];
+                for b in 0..=a {
+                    let mut v = 0.0;
+                    if b == a {
+                        let (y0, y1) = (self.y[2 * i], self.y[2 * i + 1]);
+                        v = (y0 * y0 + y1 * y1) / self.lam[i];
+                    }
+                    let (za, zb) = (&self.zcols[a], &self.zcols[b]);
+                    for k in 0..6 {
+                        v -= za[k] * zb[k];
+                    }
+                    self.mat[a * m + b] = v;
+                }
+            }
+            // A relative shift keeps a numerically singular system factorable; the line
+            // search keeps the step honest.
+            let mut trace = 0.0;
+            for a in 0..m {
+                trace += self.mat[a * m + a].abs();
+            }
+            for a in 0..m {
+                self.mat[a * m + a] += 1e-13 * trace / m as f64;
+            }
+            if !cholesky_in_place(&mut self.mat[..m * m], m) {
+                return (Outcome::Numerical, iterations, e);
+            }
+            // First a Newton step on log |y_i| = log r_i in the variables log Lambda_i (the
+            // multiplicative step: scale-free, so it suits both the saturated regime, where
+            // |y_i| ~ 1 / Lambda_i, and the attainable one, where only ratios of the Lambda
+            // matter); if the line search rejects it, the plain Newton step on the gradient.
+            let mut accepted = false;
+            for multiplicative in [true, false] {
+                for a in 0..m {
+                    let i = self.free[a];
+                    self.rhs[a] = self.grad[i];
+                    if multiplicative {
+                        let (y0, y1) = (self.y[2 * i], self.y[2 * i + 1]);
+                        let n2 = y0 * y0 + y1 * y1;
+                        let r = self.problem.set(i).r;
+                        self.rhs[a] = if n2 > 0.0 {
+                            0.5 * n2 * libm::log(n2 / (r * r))
+                        } else {
+                            -LOG_STEP_MAX * self.lam[i]
+                        };
+                    }
+                }
+                self.step[..m].copy_from_slice(&self.rhs[..m]);
+                cholesky_solve_in_place(&self.mat[..m * m], m, &mut self.step[..m]);
+                // The multiplicative step moves Lambda by about `step` to first order: it
+                // must be an ascent direction of d (the plain step always is).
+                let slope: f64 = (0..m).map(|a| self.grad[self.free[a]] * self.step[a]).sum();
+                if multiplicative && !(slope > 0.0) {
+                    continue;
+                }
+                if self.line_search(w, &mut e, m, multiplicative) {
                     accepted = true;
                     break;
                 }
-                t *= 0.5;
             }
             if !accepted {
-                return (self.converged_loose(e), iterations, false);
-            }
-            if give_up_on_stall && t < STALL_STEP {
-                return (self.converged(e), iterations, false);
+                let f = self.certify(w);
+                let outcome = if self.gap_met_loose(f, e.d) {
+                    Outcome::Converged
+                } else {
+                    Outcome::Stalled
+                };
+                return (outcome, iterations, e);
             }
         }
     }
 
-    /// Exact path: dual Newton from the best warm start; if it stalls, the primal barrier
-    /// method, then a dual Newton polish from the barrier's point. Leaves the solution in
-    /// `self.y`; returns the status and the number of Newton iterations of all phases.
-    fn solve_active(&mut self, w: &Vec6) -> (Status, u32, Certificate) {
-        let p = &self.problem;
-        // Dual of the unconstrained optimum (its x(u) is the clipped pseudo-inverse).
-        let ay = p.wrench_of(&self.y);
-        let mut u = [0.0; 6];
-        for k in 0..6 {
-            u[k] = p.w[k] * (ay[k] - w[k]);
+    /// Backtracking along the projected Newton path; on success the trial becomes current.
+    fn line_search(&mut self, w: &Vec6, e: &mut Eval, m: usize, multiplicative: bool) -> bool {
+        let mut t = 1.0;
+        let lambda = self.problem.lambda;
+        // The multiplicative step gets a short search: the plain step follows if it fails.
+        let tries = if multiplicative {
+            self.line_search_max.min(MULTIPLICATIVE_TRIES)
+        } else {
+            self.line_search_max
+        };
+        for _ in 0..=tries {
+            self.mu_try.copy_from_slice(&self.mu);
+            let mut pred = 0.0;
+            for a in 0..m {
+                let i = self.free[a];
+                let v = if multiplicative {
+                    let l = self.lam[i];
+                    let s = (self.step[a] / l).clamp(-LOG_STEP_MAX, LOG_STEP_MAX);
+                    (l * libm::exp(t * s) - lambda).max(0.0)
+                } else {
+                    (self.mu[i] + t * self.step[a]).max(0.0)
+                };
+                pred += self.grad[i] * (v - self.mu[i]);
+                self.mu_try[i] = v;
+            }
+            if let Some(et) = self.eval_trial(w) {
+                let noise = 8.0 * f64::EPSILON * (e.d.abs() + et.d.abs());
+                if pred >= 0.0 && et.d - e.d >= ARMIJO * pred - noise {
+                    self.accept_trial();
+                    *e = et;
+                    return true;
+                }
+            }
+            t *= 0.5;
         }
-        let mut e = evaluate(p, &u, w, &mut self.y, &mut self.jac);
-        if self.have_u {
-            let prev = self.u;
-            let e_prev = evaluate(p, &prev, w, &mut self.y_try, &mut self.jac_try);
-            if e_prev.phi < e.phi {
-                u = prev;
-                e = e_prev;
-                core::mem::swap(&mut self.y, &mut self.y_try);
-                core::mem::swap(&mut self.jac, &mut self.jac_try);
+        false
+    }
+
+    /// Active set on the modes around the Newton solves, from the current modes and `mu`.
+    /// Returns (certified, Newton steps).
+    fn active_set(&mut self, w: &Vec6, max_newton: u32) -> (bool, u32) {
+        let rounds = MODE_ROUNDS_PER_GROUP * self.problem.group_count() as u32 + 2;
+        let mut iterations = 0;
+        for _ in 0..rounds {
+            self.setup_modes();
+            let Some(e) = self.eval_current(w) else {
+                return (false, iterations);
+            };
+            let budget = max_newton.saturating_sub(iterations);
+            let (outcome, it, e) = self.newton(w, e, budget);
+            iterations += it;
+            if outcome != Outcome::Converged {
+                return (false, iterations);
+            }
+            if !self.update_modes(&e.u) {
+                return (true, iterations);
             }
         }
-        let (ok, mut iterations, bad) =
-            self.dual_newton(&mut u, &mut e, w, self.max_iterations, true);
-        if ok {
-            self.u = u;
-            self.have_u = true;
-            return (Status::Solved, iterations, Certificate::DualGap);
+        (false, iterations)
+    }
+
+    /// Exact path: the active set from the previous step's modes and multipliers (or the
+    /// modes of the clipped pseudo-inverse); if it does not certify, the barrier method, then
+    /// the active set again from the barrier's point. Leaves the solution in `self.y`;
+    /// returns the status, the Newton and barrier steps of all phases, and the certificate.
+    fn solve_active(&mut self, w: &Vec6) -> (Status, u32, Certificate) {
+        let n = self.problem.group_count();
+        // Start of the primal method: the better of the clipped pseudo-inverse and the
+        // previous solution (both feasible after projection onto this step's sets).
+        let p = &self.problem;
+        p.unconstrained(w, &mut self.primal.y);
+        p.project_all(&mut self.primal.y);
+        if self.have_prev {
+            self.y_try.copy_from_slice(&self.y_prev);
+            p.project_all(&mut self.y_try);
+            if p.objective_solver(&self.y_try, w) < p.objective_solver(&self.primal.y, w) {
+                self.primal.y.copy_from_slice(&self.y_try);
+            }
         }
-        let _ = bad;
+        let (outcome, mut iterations) = self.primal.solve(
+            &self.problem,
+            w,
+            self.primal_iterations,
+            self.tol_abs,
+            self.tol_rel,
+        );
+        if outcome == PrimalOutcome::Optimal {
+            let f = self.problem.objective_solver(&self.primal.y, w);
+            let gap = self.primal.gap_bound(&self.problem, &self.g_blocks);
+            if gap <= self.tol_abs + self.tol_rel * f.abs() {
+                self.y.copy_from_slice(&self.primal.y);
+                self.y_prev.copy_from_slice(&self.y);
+                self.have_prev = true;
+                return (Status::Solved, iterations, Certificate::DualGap);
+            }
+        }
+        // Hand over to the dual active set: it certifies the primal's point with one
+        // evaluation, or finishes from it.
+        for i in 0..n {
+            let (mode, mu) = match self.primal.mode[i] {
+                PMode::Free => (Mode::Free, 0.0),
+                PMode::Arc => (Mode::Free, self.primal.mu[i]),
+                PMode::Line { hi } => (Mode::Edge { hi }, 0.0),
+                PMode::Corner { hi } => (Mode::Edge { hi }, self.primal.mu[i]),
+                PMode::Apex => (Mode::Apex, 0.0),
+            };
+            self.mode[i] = sanitize(self.problem.set(i), mode);
+            self.mu[i] = if mu.is_finite() { mu.max(0.0) } else { 0.0 };
+        }
+        let (ok, it) = self.active_set(w, self.max_iterations);
+        iterations += it;
+        if ok {
+            return self.done(iterations);
+        }
         // Fallback with a proven iteration bound: the barrier method, to a loose gap first.
         let (_, b_it) = self.barrier(w, self.barrier_tolerance_loose, false);
         iterations += b_it;
-        // Polish: from the barrier's dual estimate, Newton is in its quadratic region.
-        let p = &self.problem;
-        let ay = p.wrench_of(&self.yb);
-        for k in 0..6 {
-            u[k] = p.w[k] * (ay[k] - w[k]);
-        }
-        let mut e = evaluate(p, &u, w, &mut self.y, &mut self.jac);
-        let (ok, pol_it, _) = self.dual_newton(&mut u, &mut e, w, self.polish_iterations, false);
+        // Polish: the barrier's point and multipliers put the active set in its quadratic
+        // region.
+        self.barrier_start();
+        let (ok, pol_it) = self.active_set(w, self.polish_iterations);
         iterations += pol_it;
-        self.u = u;
-        self.have_u = true;
         if ok {
-            return (Status::Solved, iterations, Certificate::DualGap);
+            return self.done(iterations);
         }
-        // Rare: the polish did not certify; run the barrier to the tight gap.
+        // Rare: the polish did not certify; run the barrier to the tight gap and keep the
+        // best feasible point of all phases: the primal method's, the polish's (projected
+        // onto the full sets) and the barrier's.
         let (b_ok, b_it2) = self.barrier(w, self.barrier_tolerance, true);
         iterations += b_it2;
-        // Keep the better of the barrier point and the last dual iterate (both feasible).
-        let fb = self.problem.objective_solver(&self.yb, w);
-        if fb < e.primal {
-            self.y.copy_from_slice(&self.yb);
+        self.have_prev = false;
+        self.certify(w);
+        let p = &self.problem;
+        self.y_try.copy_from_slice(&self.y_proj);
+        p.project_all(&mut self.y_try);
+        let candidates = [&self.primal.y, &self.y_try, &self.yb];
+        let mut best = 0;
+        let mut f_best = f64::INFINITY;
+        for (k, c) in candidates.iter().enumerate() {
+            let f = p.objective_solver(c, w);
+            if f < f_best {
+                f_best = f;
+                best = k;
+            }
         }
+        let chosen: &[f64] = candidates[best];
+        self.y.copy_from_slice(chosen);
         if b_ok {
             (Status::Solved, iterations, Certificate::Barrier)
         } else {
             (Status::MaxIterations, iterations, Certificate::None)
+        }
+    }
+
+    /// A certified solution: `y_proj` becomes the answer, the modes and `mu` the next warm
+    /// start.
+    fn done(&mut self, iterations: u32) -> (Status, u32, Certificate) {
+        // The modes are consistent, so this moves a point by rounding only.
+        self.y.copy_from_slice(&self.y_proj);
+        self.problem.project_all(&mut self.y);
+        self.y_prev.copy_from_slice(&self.y);
+        self.have_prev = true;
+        (Status::Solved, iterations, Certificate::DualGap)
+    }
+
+    /// Modes and disc multipliers from the barrier's point `yb` at parameter `t`: an edge
+    /// within 1e-4 of the radius counts as active, and the barrier's stationarity
+    /// `t grad F + 2 y_i / q_i + ... = 0` is the Lagrangian's with `mu_i = 2 / (t q_i)`.
+    fn barrier_start(&mut self) {
+        let t = self.barrier_t;
+        let p = &self.problem;
+        for i in 0..p.group_count() {
+            let set = p.set(i);
+            let yi = [self.yb[2 * i], self.yb[2 * i + 1]];
+            let q = set.r * set.r - (yi[0] * yi[0] + yi[1] * yi[1]);
+            self.mu[i] = if q > 0.0 && t > 0.0 {
+                2.0 / (t * q)
+            } else {
+                0.0
+            };
+            if !self.mu[i].is_finite() {
+                self.mu[i] = 0.0;
+            }
+            let near = 1e-4 * set.r;
+            self.mode[i] = match set.kind {
+                SetKind::Zero => Mode::Apex,
+                SetKind::Disc => Mode::Free,
+                SetKind::Ray => {
+                    if yi[0] * set.c[0] + yi[1] * set.c[1] < near {
+                        Mode::Apex
+                    } else {
+                        Mode::Edge { hi: true }
+                    }
+                }
+                SetKind::Wedge => {
+                    let sh = -(yi[0] * set.n_hi[0] + yi[1] * set.n_hi[1]);
+                    let sl = -(yi[0] * set.n_lo[0] + yi[1] * set.n_lo[1]);
+                    match (sh < near, sl < near && !half_plane(set)) {
+                        (true, true) => Mode::Apex,
+                        (true, false) => Mode::Edge { hi: true },
+                        (false, true) => Mode::Edge { hi: false },
+                        (false, false) => Mode::Free,
+                    }
+                }
+            };
         }
     }
 
@@ -402,7 +858,7 @@ impl Realtime {
     }
 
     /// One Newton direction of the barrier problem at `self.yb` into `self.dir` (gradient in
-    /// `self.grad`); returns the squared Newton decrement.
+    /// `self.bgrad`); returns the squared Newton decrement.
     fn barrier_newton(&mut self, w: &Vec6, t: f64) -> Option<f64> {
         let p = &self.problem;
         let n = p.group_count();
@@ -421,8 +877,8 @@ impl Realtime {
             let c0 = &p.cols[2 * i];
             let c1 = &p.cols[2 * i + 1];
             if set.kind == SetKind::Zero {
-                self.grad[2 * i] = 0.0;
-                self.grad[2 * i + 1] = 0.0;
+                self.bgrad[2 * i] = 0.0;
+                self.bgrad[2 * i + 1] = 0.0;
                 self.dinv[i] = [0.0; 3];
                 continue;
             }
@@ -463,8 +919,8 @@ impl Realtime {
                 }
                 _ => {}
             }
-            self.grad[2 * i] = g[0];
-            self.grad[2 * i + 1] = g[1];
+            self.bgrad[2 * i] = g[0];
+            self.bgrad[2 * i + 1] = g[1];
             // Near a corner the rank-one terms dominate and the determinant cancels: floor it
             // (a slightly damped direction; the line search keeps the method monotone).
             let det = (h[0] * h[2] - h[1] * h[1]).max(1e-13 * h[0] * h[2]);
@@ -491,7 +947,7 @@ impl Realtime {
         let mut az = [0.0; 6];
         for i in 0..n {
             let di = self.dinv[i];
-            let (g0, g1) = (self.grad[2 * i], self.grad[2 * i + 1]);
+            let (g0, g1) = (self.bgrad[2 * i], self.bgrad[2 * i + 1]);
             let z = [-(di[0] * g0 + di[1] * g1), -(di[1] * g0 + di[2] * g1)];
             self.dir[2 * i] = z[0];
             self.dir[2 * i + 1] = z[1];
@@ -507,22 +963,14 @@ impl Realtime {
             let a1: f64 = (0..6).map(|k| p.cols[2 * i + 1][k] * v[k]).sum();
             self.dir[2 * i] -= di[0] * a0 + di[1] * a1;
             self.dir[2 * i + 1] -= di[1] * a0 + di[2] * a1;
-            dec2 -= self.grad[2 * i] * self.dir[2 * i] + self.grad[2 * i + 1] * self.dir[2 * i + 1];
+            dec2 -=
+                self.bgrad[2 * i] * self.dir[2 * i] + self.bgrad[2 * i + 1] * self.dir[2 * i + 1];
         }
         if !dec2.is_finite() {
             return None;
         }
         Some(dec2)
     }
-}
-
-#[inline]
-fn comb(c0: &Vec6, c1: &Vec6, d: [f64; 2]) -> Vec6 {
-    let mut a = [0.0; 6];
-    for k in 0..6 {
-        a[k] = c0[k] * d[0] + c1[k] * d[1];
-    }
-    a
 }
 
 impl Allocator for Realtime {
@@ -551,14 +999,29 @@ impl Allocator for Realtime {
             problem,
             revision: 0,
             g_blocks: vec![Mat6::zero(); n],
+            mode: vec![Mode::Free; n],
+            line_dir: vec![[0.0; 2]; n],
+            line_col: vec![[0.0; 6]; n],
+            g_step: vec![Mat6::zero(); n],
+            mu: vec![0.0; n],
+            mu_try: vec![0.0; n],
+            primal: Primal::new(n),
+            primal_iterations: 8 * n as u32 + 8,
+            y_prev: vec![0.0; 2 * n],
+            have_prev: false,
+            lam: vec![0.0; n],
+            lam_try: vec![0.0; n],
             y: vec![0.0; 2 * n],
             y_try: vec![0.0; 2 * n],
-            jac: vec![Jacobian::Zero; n],
-            jac_try: vec![Jacobian::Zero; n],
-            u: [0.0; 6],
-            have_u: false,
+            y_proj: vec![0.0; 2 * n],
+            grad: vec![0.0; n],
+            free: Vec::with_capacity(n),
+            zcols: vec![[0.0; 6]; n],
+            mat: vec![0.0; n * n],
+            rhs: vec![0.0; n],
+            step: vec![0.0; n],
             yb: vec![0.0; 2 * n],
-            grad: vec![0.0; 2 * n],
+            bgrad: vec![0.0; 2 * n],
             dir: vec![0.0; 2 * n],
             dinv: vec![[0.0; 3]; n],
             max_iterations: settings.max_iterations,
@@ -590,7 +1053,6 @@ impl Allocator for Realtime {
         };
         if !active {
             // Fast path: the unconstrained optimum is feasible, hence optimal.
-            self.have_u = false;
             let mut info = self
                 .problem
                 .finish(wrench, &self.y, out, Status::Solved, 0, false);
@@ -599,6 +1061,7 @@ impl Allocator for Realtime {
         }
         let (status, iterations, certificate) = self.solve_active(wrench);
         if status == Status::Numerical || !self.y.iter().all(|v| v.is_finite()) {
+            self.have_prev = false;
             self.problem.unconstrained(wrench, &mut self.y);
             self.problem.project_all(&mut self.y);
             return self

@@ -1,0 +1,665 @@
+//! The primal active-set Newton method that gives `realtime` its start (see the crate docs,
+//! "the real-time solver"): feasible iterates, one mode per group, Newton steps on the
+//! problem restricted to the modes, with the arcs as curved constraints.
+//!
+//! Modes and their variables: free (`y_i`, 2), on the arc (arc length `s` along the tangent,
+//! 1; `y_i = r (y_i + s tau_i) / |y_i + s tau_i|`), on an edge's line (`t`, 1;
+//! `y_i = t d_e`), at a corner (`y_i = r d_e`, 0) or at the apex (`y_i = 0`, 0). With `v` the
+//! variables and `J` their 2 x k Jacobian per group, the Newton system is
+//! `(B^T W B + lambda J^T J + diag(mu_arc)) dv = -J^T grad F` with `B = A J`, where
+//! `mu_i = -(y_i . grad_i F) / r_i^2` is the arc's multiplier: the curvature of the circle
+//! enters the Hessian exactly through it (Riemannian Newton on the arcs).
+
+use crate::linalg::{Mat6, Vec6, cholesky_in_place, cholesky_solve_in_place};
+use crate::problem::{GroupSet, ReferenceProblem, SetKind};
+use alloc::vec;
+use alloc::vec::Vec;
+use omav_model::math::sqrt;
+
+/// A group's place in the restricted problem.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum PMode {
+    /// Inside: both coordinates free.
+    Free,
+    /// On the arc `|y_i| = r_i`, inside the wedge.
+    Arc,
+    /// On the line of an edge (`hi`: the edge at the highest tilt; rays use `true`).
+    Line { hi: bool },
+    /// At the corner of the arc and an edge.
+    Corner { hi: bool },
+    /// At the origin.
+    Apex,
+}
+
+/// Result of a run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum PrimalOutcome {
+    /// The restricted problem is solved and no multiplier is negative: KKT to tolerance.
+    Optimal,
+    /// The cap was hit (the point is feasible and better than the start).
+    Capped,
+    /// A factorization failed.
+    Numerical,
+}
+
+/// The line of an edge mode: direction and outward normal (a ray's normal is that of
+/// `t >= 0`).
+pub(crate) fn edge_of(set: &GroupSet, hi: bool) -> ([f64; 2], [f64; 2]) {
+    match set.kind {
+        SetKind::Ray => (set.c, [-set.c[0], -set.c[1]]),
+        _ if hi => (set.d_hi, set.n_hi),
+        _ => (set.d_lo, set.n_lo),
+    }
+}
+
+/// True for a half-turn wedge, whose two edges lie on one line.
+pub(crate) fn half_plane(set: &GroupSet) -> bool {
+    set.kind == SetKind::Wedge
+        && (set.n_lo[0] - set.n_hi[0]).abs() + (set.n_lo[1] - set.n_hi[1]).abs() <= 1e-12
+}
+
+#[inline]
+fn dot(a: [f64; 2], b: [f64; 2]) -> f64 {
+    a[0] * b[0] + a[1] * b[1]
+}
+
+/// The mode of a feasible point (boundary pieces within `1e-12 r`).
+pub(crate) fn classify(set: &GroupSet, y: [f64; 2]) -> PMode {
+    let tol = 1e-12 * set.r;
+    let n2 = dot(y, y);
+    let on_arc = set.r > 0.0 && n2 >= (set.r - tol) * (set.r - tol);
+    match set.kind {
+        SetKind::Zero => PMode::Apex,
+        SetKind::Disc => {
+            if on_arc {
+                PMode::Arc
+            } else {
+                PMode::Free
+            }
+        }
+        SetKind::Ray => {
+            if n2 <= tol * tol {
+                PMode::Apex
+            } else if on_arc {
+                PMode::Corner { hi: true }
+            } else {
+                PMode::Line { hi: true }
+            }
+        }
+        SetKind::Wedge => {
+            if n2 <= tol * tol && !half_plane(set) {
+                return PMode::Apex;
+            }
+            let on_hi = dot(y, set.n_hi) >= -tol;
+            let on_lo = dot(y, set.n_lo) >= -tol && !half_plane(set);
+            match (on_arc, on_hi, on_lo) {
+                (_, true, true) => PMode::Apex,
+                (true, true, false) => PMode::Corner { hi: true },
+                (true, false, true) => PMode::Corner { hi: false },
+                (true, false, false) => PMode::Arc,
+                (false, true, false) => PMode::Line { hi: true },
+                (false, false, true) => PMode::Line { hi: false },
+                (false, false, false) => PMode::Free,
+            }
+        }
+    }
+}
+
+/// Buffers of the primal method, sized once.
+#[derive(Debug, Clone)]
+pub(crate) struct Primal {
+    pub(crate) mode: Vec<PMode>,
+    pub(crate) y: Vec<f64>,
+    /// Arc multipliers `mu_i` at the last point (0 off the arc).
+    pub(crate) mu: Vec<f64>,
+    y_try: Vec<f64>,
+    grad: Vec<[f64; 2]>,
+    /// Variables: group, and the 2-vector `J` column.
+    var_group: Vec<usize>,
+    var_dir: Vec<[f64; 2]>,
+    bcol: Vec<Vec6>,
+    mat: Vec<f64>,
+    rhs: Vec<f64>,
+    /// Step per group in `y` coordinates (free: the 2-vector; arc: `s tau`; line: `dt d`).
+    dy: Vec<[f64; 2]>,
+}
+
+impl Primal {
+    pub(crate) fn new(n: usize) -> Self {
+        let k = 2 * n;
+        Self {
+            mode: vec![PMode::Free; n],
+            y: vec![0.0; 2 * n],
+            mu: vec![0.0; n],
+            y_try: vec![0.0; 2 * n],
+            grad: vec![[0.0; 2]; n],
+            var_group: Vec::with_capacity(k),
+            var_dir: Vec::with_capacity(k),
+            bcol: vec![[0.0; 6]; k],
+            mat: vec![0.0; k * k],
+            rhs: vec![0.0; k],
+            dy: vec![[0.0; 2]; n],
+        }
+    }
+
+    /// `F(y)` and `W (A y - w)`.
+    fn objective(p: &ReferenceProblem, y: &[f64], w: &Vec6) -> (f64, Vec6) {
+        let ay = p.wrench_of(y);
+        let mut f = 0.0;
+        let mut wr = [0.0; 6];
+        for k in 0..6 {
+            let r = ay[k] - w[k];
+            wr[k] = p.w[k] * r;
+            f += 0.5 * wr[k] * r;
+        }
+        let yy: f64 = y.iter().map(|v| v * v).sum();
+        (f + 0.5 * p.lambda * yy, wr)
+    }
+
+    /// Gradients per group and the arc multipliers at `self.y`.
+    fn gradients(&mut self, p: &ReferenceProblem, wr: &Vec6) {
+        for i in 0..p.group_count() {
+            let c0 = &p.cols[2 * i];
+            let c1 = &p.cols[2 * i + 1];
+            let y = [self.y[2 * i], self.y[2 * i + 1]];
+            let mut g = [p.lambda * y[0], p.lambda * y[1]];
+            for k in 0..6 {
+                g[0] += c0[k] * wr[k];
+                g[1] += c1[k] * wr[k];
+            }
+            self.grad[i] = g;
+            let r = p.set(i).r;
+            self.mu[i] = match self.mode[i] {
+                PMode::Arc | PMode::Corner { .. } if r > 0.0 => -dot(y, g) / (r * r),
+                _ => 0.0,
+            };
+        }
+    }
+
+    /// Releases the constraints whose multipliers are negative beyond tolerance (at a
+    /// solution of the restricted problem). Returns true when some mode changed.
+    fn release(&mut self, p: &ReferenceProblem) -> bool {
+        let mut changed = false;
+        for i in 0..p.group_count() {
+            let set = p.set(i);
+            let g = self.grad[i];
+            let tol = 1e-9 * (sqrt(dot(g, g)) + p.lambda * set.r) + 1e-300;
+            let mu_tol = tol / set.r.max(1e-300);
+            let new = match self.mode[i] {
+                PMode::Free => PMode::Free,
+                PMode::Arc => {
+                    if self.mu[i] < -mu_tol {
+                        PMode::Free
+                    } else {
+                        PMode::Arc
+                    }
+                }
+                PMode::Line { hi } => {
+                    if set.kind == SetKind::Ray {
+                        PMode::Line { hi }
+                    } else {
+                        let (_, n) = edge_of(set, hi);
+                        if -dot(n, g) < -tol {
+                            PMode::Free
+                        } else {
+                            PMode::Line { hi }
+                        }
+                    }
+                }
+                PMode::Corner { hi } => {
+                    let (_, n) = edge_of(set, hi);
+                    let nu = -dot(n, g);
+                    let mu_bad = self.mu[i] < -mu_tol;
+                    let nu_bad = set.kind != SetKind::Ray && nu < -tol;
+                    match (mu_bad, nu_bad) {
+                        (false, false) => PMode::Corner { hi },
+                        (true, false) => PMode::Line { hi },
+                        (false, true) => PMode::Arc,
+                        (true, true) => PMode::Free,
+                    }
+                }
+                PMode::Apex => match set.kind {
+                    SetKind::Zero => PMode::Apex,
+                    SetKind::Ray => {
+                        // -grad F = nu (-c).
+                        if dot(g, set.c) < -tol {
+                            PMode::Line { hi: true }
+                        } else {
+                            PMode::Apex
+                        }
+                    }
+                    _ => {
+                        // -grad F = nu_hi n_hi + nu_lo n_lo.
+                        let (a, b) = (set.n_hi, set.n_lo);
+                        let det = a[0] * b[1] - a[1] * b[0];
+                        let q = [-g[0], -g[1]];
+                        let nu_hi = (q[0] * b[1] - q[1] * b[0]) / det;
+                        let nu_lo = (a[0] * q[1] - a[1] * q[0]) / det;
+                        let t = tol * (1.0 + 1.0 / det.abs());
+                        if !(det.abs() > 1e-12) || nu_hi.min(nu_lo) >= -t {
+                            PMode::Apex
+                        } else if nu_hi < -t && nu_lo < -t {
+                            PMode::Free
+                        } else if nu_hi < -t {
+                            PMode::Line { hi: false }
+                        } else {
+                            PMode::Line { hi: true }
+                        }
+                    }
+                },
+            };
+            if new != self.mode[i] {
+                self.mode[i] = new;
+                changed = true;
+            }
+        }
+        changed
+    }
+
+    /// Runs from `self.y` (feasible) with modes from [`classify`]; at most `max_it` Newton
+    /// steps. Returns the outcome and the steps taken.
+    pub(crate) fn solve(
+        &mut self,
+        p: &ReferenceProblem,
+        w: &Vec6,
+        max_it: u32,
+        tol_abs: f64,
+        tol_rel: f64,
+    ) -> (PrimalOutcome, u32) {
+        let n = p.group_count();
+        for i in 0..n {
+            self.mode[i] = classify(p.set(i), [self.y[2 * i], self.y[2 * i + 1]]);
+        }
+        let (mut f, mut wr) = Self::objective(p, &self.y, w);
+        let mut iterations = 0;
+        loop {
+            self.gradients(p, &wr);
+            // Variables and the reduced gradient.
+            self.var_group.clear();
+            self.var_dir.clear();
+            for i in 0..n {
+                let set = p.set(i);
+                let y = [self.y[2 * i], self.y[2 * i + 1]];
+                match self.mode[i] {
+                    PMode::Free => {
+                        self.var_group.push(i);
+                        self.var_dir.push([1.0, 0.0]);
+                        self.var_group.push(i);
+                        self.var_dir.push([0.0, 1.0]);
+                    }
+                    PMode::Arc => {
+                        self.var_group.push(i);
+                        self.var_dir.push([y[1] / set.r, -y[0] / set.r]);
+                    }
+                    PMode::Line { hi } => {
+                        self.var_group.push(i);
+                        self.var_dir.push(edge_of(set, hi).0);
+                    }
+                    PMode::Corner { .. } | PMode::Apex => {}
+                }
+            }
+            let k = self.var_group.len();
+            let mut dec = 0.0;
+            if k > 0 {
+                for v in 0..k {
+                    let i = self.var_group[v];
+                    let d = self.var_dir[v];
+                    let c0 = &p.cols[2 * i];
+                    let c1 = &p.cols[2 * i + 1];
+                    let mut b = [0.0; 6];
+                    for j in 0..6 {
+                        b[j] = c0[j] * d[0] + c1[j] * d[1];
+                    }
+                    self.bcol[v] = b;
+                    self.rhs[v] = -dot(d, self.grad[i]);
+                }
+                for a in 0..k {
+                    let ia = self.var_group[a];
+                    for b in 0..=a {
+                        let (ba, bb) = (&self.bcol[a], &self.bcol[b]);
+                        let mut h = 0.0;
+                        for j in 0..6 {
+                            h += ba[j] * p.w[j] * bb[j];
+                        }
+                        if self.var_group[b] == ia {
+                            h += p.lambda * dot(self.var_dir[a], self.var_dir[b]);
+                            if a == b && self.mode[ia] == PMode::Arc {
+                                h += self.mu[ia].max(0.0);
+                            }
+                        }
+                        self.mat[a * k + b] = h;
+                    }
+                }
+                if !cholesky_in_place(&mut self.mat[..k * k], k) {
+                    return (PrimalOutcome::Numerical, iterations);
+                }
+                cholesky_solve_in_place(&self.mat[..k * k], k, &mut self.rhs[..k]);
+                // rhs now holds dv; the decrement is -grad . dv.
+                for v in 0..k {
+                    let i = self.var_group[v];
+                    dec += -dot(self.var_dir[v], self.grad[i]) * self.rhs[v];
+                }
+            }
+            // Solved (the decrement, twice the restricted gap, below the tolerance, or at the
+            // rounding level of F): release or stop. Nearly solved (the multipliers' signs
+            // are settled): release early, since a wrong-sign arc slows Newton to a linear
+            // rate.
+            let tol = tol_abs + tol_rel * f.abs();
+            let solved = k == 0 || dec <= 1e-2 * tol || dec <= 1e-14 * f.abs();
+            if solved || dec <= 1e-4 * f.abs() {
+                if self.release(p) {
+                    if iterations >= max_it {
+                        return (PrimalOutcome::Capped, iterations);
+                    }
+                    iterations += 1;
+                    continue;
+                }
+                if solved {
+                    return (PrimalOutcome::Optimal, iterations);
+                }
+            }
+            if iterations >= max_it {
+                return (PrimalOutcome::Capped, iterations);
+            }
+            iterations += 1;
+            // Step per group, and the largest step before a new constraint blocks it.
+            for i in 0..n {
+                self.dy[i] = [0.0; 2];
+            }
+            for v in 0..k {
+                let i = self.var_group[v];
+                let d = self.var_dir[v];
+                self.dy[i][0] += d[0] * self.rhs[v];
+                self.dy[i][1] += d[1] * self.rhs[v];
+            }
+            let mut alpha_max = 1.0;
+            let mut block: Option<(usize, PMode)> = None;
+            for i in 0..n {
+                let set = p.set(i);
+                let y = [self.y[2 * i], self.y[2 * i + 1]];
+                let dy = self.dy[i];
+                let mut consider = |a: f64, m: PMode, alpha_max: &mut f64| {
+                    if a >= 0.0 && a < *alpha_max {
+                        *alpha_max = a;
+                        block = Some((i, m));
+                    }
+                };
+                match self.mode[i] {
+                    PMode::Free => {
+                        // Disc: |y + a dy| = r.
+                        let qa = dot(dy, dy);
+                        if qa > 0.0 {
+                            let qb = dot(y, dy);
+                            let qc = dot(y, y) - set.r * set.r;
+                            let disc = (qb * qb - qa * qc).max(0.0);
+                            // On or (by rounding) beyond the circle and moving out: 0.
+                            let a = if qc >= 0.0 && qb >= 0.0 {
+                                0.0
+                            } else {
+                                ((-qb + sqrt(disc)) / qa).max(0.0)
+                            };
+                            consider(a, PMode::Arc, &mut alpha_max);
+                        }
+                        if set.kind == SetKind::Wedge {
+                            for hi in [true, false] {
+                                let (_, nn) = edge_of(set, hi);
+                                let s = dot(nn, dy);
+                                if s > 0.0 {
+                                    let a = -dot(nn, y) / s;
+                                    consider(a.max(0.0), PMode::Line { hi }, &mut alpha_max);
+                                }
+                            }
+                        }
+                    }
+                    PMode::Arc => {
+                        if set.kind == SetKind::Wedge {
+                            // The retraction keeps the sign of n . (y + a dy).
+                            for hi in [true, false] {
+                                let (_, nn) = edge_of(set, hi);
+                                let s = dot(nn, dy);
+                                if s > 0.0 {
+                                    let a = -dot(nn, y) / s;
+                                    consider(a.max(0.0), PMode::Corner { hi }, &mut alpha_max);
+                                }
+                            }
+                        }
+                    }
+                    PMode::Line { hi } => {
+                        let (d, _) = edge_of(set, hi);
+                        let t = dot(y, d);
+                        let dt = dot(dy, d);
+                        // Clamped at 0: a point past an end by rounding blocks at once.
+                        if dt > 0.0 {
+                            let a = ((set.r - t) / dt).max(0.0);
+                            consider(a, PMode::Corner { hi }, &mut alpha_max);
+                        } else if dt < 0.0 {
+                            if half_plane(set) {
+                                let a = ((-set.r - t) / dt).max(0.0);
+                                consider(a, PMode::Corner { hi: !hi }, &mut alpha_max);
+                            } else {
+                                consider((-t / dt).max(0.0), PMode::Apex, &mut alpha_max);
+                            }
+                        }
+                    }
+                    PMode::Corner { .. } | PMode::Apex => {}
+                }
+            }
+            // A constraint blocks the step: first try the whole step projected onto the sets
+            // (it may settle several groups at once); it must decrease F like a Newton step.
+            if alpha_max < 1.0 {
+                self.retract(p, 1.0);
+                p.project_all(&mut self.y_try);
+                let (ft, wt) = Self::objective(p, &self.y_try, w);
+                if ft <= f - 1e-4 * dec {
+                    core::mem::swap(&mut self.y, &mut self.y_try);
+                    f = ft;
+                    wr = wt;
+                    for i in 0..n {
+                        self.mode[i] = classify(p.set(i), [self.y[2 * i], self.y[2 * i + 1]]);
+                    }
+                    continue;
+                }
+            }
+            // Armijo backtracking on F from alpha_max.
+            let mut alpha = alpha_max;
+            let mut accepted = false;
+            for _ in 0..30 {
+                self.retract(p, alpha);
+                let (ft, wt) = Self::objective(p, &self.y_try, w);
+                if ft <= f - 1e-4 * alpha * dec {
+                    core::mem::swap(&mut self.y, &mut self.y_try);
+                    f = ft;
+                    wr = wt;
+                    accepted = true;
+                    break;
+                }
+                alpha *= 0.5;
+            }
+            if !accepted {
+                // No decrease at all: the restricted problem is solved to rounding.
+                if !self.release(p) {
+                    return (PrimalOutcome::Optimal, iterations);
+                }
+                continue;
+            }
+            if alpha == alpha_max
+                && alpha_max < 1.0
+                && let Some((i, m)) = block
+            {
+                self.mode[i] = m;
+                self.snap(p, i);
+                let (fs, ws) = Self::objective(p, &self.y, w);
+                f = fs;
+                wr = ws;
+            }
+        }
+    }
+
+    /// The Lagrangian's gradient `v_i` per group at the current point (the reduced gradient,
+    /// plus any part that a multiplier of the wrong sign cannot absorb), written into `dy`,
+    /// and the rounding of the active constraints in `L(y) - F(y)`.
+    fn lagrangian_gradient(&mut self, p: &ReferenceProblem) -> f64 {
+        let mut rounding = 0.0;
+        for i in 0..p.group_count() {
+            let set = p.set(i);
+            let g = self.grad[i];
+            let y = [self.y[2 * i], self.y[2 * i + 1]];
+            let r = set.r;
+            // The part of g along a, and along b only where its multiplier would be < 0.
+            let part = |a: [f64; 2], b: [f64; 2], b_absorbed_if_nonpositive: bool| {
+                let ga = dot(g, a);
+                let gb = dot(g, b);
+                let vb = if b_absorbed_if_nonpositive && gb <= 0.0 {
+                    0.0
+                } else {
+                    gb
+                };
+                [ga * a[0] + vb * b[0], ga * a[1] + vb * b[1]]
+            };
+            let v = match self.mode[i] {
+                PMode::Free => g,
+                PMode::Arc => {
+                    // mu = -g.e / r >= 0 absorbs the radial part when g.e <= 0.
+                    let e = [y[0] / r, y[1] / r];
+                    part([e[1], -e[0]], e, true)
+                }
+                PMode::Line { hi } => {
+                    let (d, n) = edge_of(set, hi);
+                    if set.kind == SetKind::Ray {
+                        let gd = dot(g, d);
+                        [gd * d[0], gd * d[1]]
+                    } else {
+                        // nu = -g.n >= 0 absorbs the normal part when g.n <= 0.
+                        part(d, n, true)
+                    }
+                }
+                PMode::Corner { hi } => {
+                    let (d, n) = edge_of(set, hi);
+                    let gd = dot(g, d);
+                    let gn = dot(g, n);
+                    let vd = if gd <= 0.0 { 0.0 } else { gd };
+                    let vn = if set.kind == SetKind::Ray || gn <= 0.0 {
+                        0.0
+                    } else {
+                        gn
+                    };
+                    [vd * d[0] + vn * n[0], vd * d[1] + vn * n[1]]
+                }
+                PMode::Apex => match set.kind {
+                    SetKind::Zero => [0.0, 0.0],
+                    SetKind::Ray => {
+                        let gc = dot(g, set.c);
+                        if gc < 0.0 {
+                            [gc * set.c[0], gc * set.c[1]]
+                        } else {
+                            [0.0, 0.0]
+                        }
+                    }
+                    _ => {
+                        let (a, b) = (set.n_hi, set.n_lo);
+                        let det = a[0] * b[1] - a[1] * b[0];
+                        let q = [-g[0], -g[1]];
+                        let nu_hi = (q[0] * b[1] - q[1] * b[0]) / det;
+                        let nu_lo = (a[0] * q[1] - a[1] * q[0]) / det;
+                        if nu_hi >= 0.0 && nu_lo >= 0.0 {
+                            [0.0, 0.0]
+                        } else {
+                            g
+                        }
+                    }
+                },
+            };
+            self.dy[i] = v;
+            let mu = self.mu[i].max(0.0);
+            if matches!(self.mode[i], PMode::Arc | PMode::Corner { .. }) {
+                rounding += 0.5 * mu * (dot(y, y) - r * r).abs();
+            }
+            if let PMode::Line { hi } | PMode::Corner { hi } = self.mode[i] {
+                let (_, n) = edge_of(set, hi);
+                rounding += (dot(g, n) * dot(n, y)).abs();
+            }
+        }
+        rounding
+    }
+
+    /// An upper bound on `F(y) - F*` at the current point, needing no second solver: with the
+    /// multipliers of the modes (arc `mu_i`, edge `nu_e = -n_e . grad_i F`, kept where
+    /// nonnegative) the Lagrangian `L` is a quadratic with Hessian `Q = H + M`, so by weak
+    /// duality `F* >= min L = L(y) - 1/2 v^T Q^-1 v` with `v` its gradient at `y`; `L(y) = F(y)`
+    /// up to the rounding of the active constraints, which is added. `Q^-1` by Woodbury:
+    /// `v^T Q^-1 v = sum_i |v_i|^2 / Lambda_i - |L^-1 sum_i A_i v_i / Lambda_i|^2` with
+    /// `S = W^-1 + sum_i A_i A_i^T / Lambda_i = L L^T`. Clobbers `dy`.
+    pub(crate) fn gap_bound(&mut self, p: &ReferenceProblem, g_blocks: &[Mat6]) -> f64 {
+        let rounding = self.lagrangian_gradient(p);
+        let mut s = Mat6::zero();
+        for k in 0..6 {
+            s.m[k][k] = p.w_inv[k];
+        }
+        let mut first = 0.0;
+        let mut av = [0.0; 6];
+        for i in 0..p.group_count() {
+            let l = p.lambda + self.mu[i].max(0.0);
+            s.add_scaled(&g_blocks[i], 1.0 / l);
+            let v = self.dy[i];
+            first += dot(v, v) / l;
+            let c0 = &p.cols[2 * i];
+            let c1 = &p.cols[2 * i + 1];
+            for k in 0..6 {
+                av[k] += (c0[k] * v[0] + c1[k] * v[1]) / l;
+            }
+        }
+        let Some(chol) = s.cholesky() else {
+            return 0.5 * first + rounding;
+        };
+        let z = chol.forward(&av);
+        let second: f64 = z.iter().map(|x| x * x).sum();
+        0.5 * (first - second).max(0.0) + rounding
+    }
+
+    /// `y_try = retraction of y + alpha dy` per mode.
+    fn retract(&mut self, p: &ReferenceProblem, alpha: f64) {
+        for i in 0..p.group_count() {
+            let set = p.set(i);
+            let y = [self.y[2 * i], self.y[2 * i + 1]];
+            let dy = self.dy[i];
+            let mut t = [y[0] + alpha * dy[0], y[1] + alpha * dy[1]];
+            if self.mode[i] == PMode::Arc {
+                let nt = sqrt(dot(t, t));
+                if nt > 0.0 {
+                    t = [set.r * t[0] / nt, set.r * t[1] / nt];
+                }
+            }
+            self.y_try[2 * i] = t[0];
+            self.y_try[2 * i + 1] = t[1];
+        }
+    }
+
+    /// Puts group `i` exactly on its (new) mode's piece.
+    fn snap(&mut self, p: &ReferenceProblem, i: usize) {
+        let set = p.set(i);
+        let y = [self.y[2 * i], self.y[2 * i + 1]];
+        let s = match self.mode[i] {
+            PMode::Free => y,
+            PMode::Arc => {
+                let n = sqrt(dot(y, y));
+                if n > 0.0 {
+                    [set.r * y[0] / n, set.r * y[1] / n]
+                } else {
+                    y
+                }
+            }
+            PMode::Line { hi } => {
+                let (d, _) = edge_of(set, hi);
+                let t = dot(y, d).clamp(if half_plane(set) { -set.r } else { 0.0 }, set.r);
+                [t * d[0], t * d[1]]
+            }
+            PMode::Corner { hi } => {
+                let (d, _) = edge_of(set, hi);
+                [set.r * d[0], set.r * d[1]]
+            }
+            PMode::Apex => [0.0, 0.0],
+        };
+        self.y[2 * i] = s[0];
+        self.y[2 * i + 1] = s[1];
+    }
+}
