@@ -295,7 +295,7 @@ impl Default for AllocatorSettings {
             saturation_tolerance: 1e-3,
             max_iterations: 30,
             line_search_max: 30,
-            gap_tolerance_rel: 1e-15,
+            gap_tolerance_rel: 1e-13,
             gap_tolerance_abs: 1e-24,
             polygon_sides: 16,
         }

@@ -10,7 +10,13 @@
 //! `mu_i = -(y_i . grad_i F) / r_i^2` is the arc's multiplier: the curvature of the circle
 //! enters the Hessian exactly through it (Riemannian Newton on the arcs).
 
-use crate::linalg::{Mat6, Vec6, cholesky_in_place, cholesky_solve_in_place};
+use crate::linalg::{
+    Mat6, Vec6, cholesky_fixed, cholesky_fixed_solve, cholesky_in_place, cholesky_solve_in_place,
+};
+
+/// Variables up to which the Newton system lives on the stack in a fixed-size array (six
+/// free groups); larger vehicles use the heap buffers sized at construction.
+const KFIX: usize = 12;
 use crate::problem::{GroupSet, ReferenceProblem, SetKind};
 use alloc::vec;
 use alloc::vec::Vec;
@@ -112,13 +118,18 @@ pub(crate) struct Primal {
     pub(crate) y: Vec<f64>,
     /// Arc multipliers `mu_i` at the last point (0 off the arc).
     pub(crate) mu: Vec<f64>,
+    /// A group's multiplier had the wrong sign at the previous step.
+    wrong_sign: Vec<bool>,
     y_try: Vec<f64>,
     grad: Vec<[f64; 2]>,
     /// Variables: group, and the 2-vector `J` column.
     var_group: Vec<usize>,
     var_dir: Vec<[f64; 2]>,
     bcol: Vec<Vec6>,
+    wbcol: Vec<Vec6>,
+    step: Vec<f64>,
     mat: Vec<f64>,
+    mat_copy: Vec<f64>,
     rhs: Vec<f64>,
     /// Step per group in `y` coordinates (free: the 2-vector; arc: `s tau`; line: `dt d`).
     dy: Vec<[f64; 2]>,
@@ -131,12 +142,16 @@ impl Primal {
             mode: vec![PMode::Free; n],
             y: vec![0.0; 2 * n],
             mu: vec![0.0; n],
+            wrong_sign: vec![false; n],
             y_try: vec![0.0; 2 * n],
             grad: vec![[0.0; 2]; n],
-            var_group: Vec::with_capacity(k),
-            var_dir: Vec::with_capacity(k),
+            var_group: vec![0; k],
+            var_dir: vec![[0.0; 2]; k],
             bcol: vec![[0.0; 6]; k],
+            wbcol: vec![[0.0; 6]; k],
+            step: vec![0.0; k],
             mat: vec![0.0; k * k],
+            mat_copy: vec![0.0; k * k],
             rhs: vec![0.0; k],
             dy: vec![[0.0; 2]; n],
         }
@@ -178,7 +193,11 @@ impl Primal {
 
     /// Releases the constraints whose multipliers are negative beyond tolerance (at a
     /// solution of the restricted problem). Returns true when some mode changed.
-    fn release(&mut self, p: &ReferenceProblem) -> bool {
+    /// With `eager`, a group is released only when its multiplier was of the wrong sign at
+    /// the previous step too (far from the solution the signs are not settled; a persisting
+    /// wrong sign on an arc slows Newton to a linear rate, so waiting for convergence costs
+    /// many steps).
+    fn release(&mut self, p: &ReferenceProblem, eager: bool) -> bool {
         let mut changed = false;
         for i in 0..p.group_count() {
             let set = p.set(i);
@@ -248,9 +267,14 @@ impl Primal {
                     }
                 },
             };
-            if new != self.mode[i] {
+            if new == self.mode[i] {
+                self.wrong_sign[i] = false;
+            } else if !eager || self.wrong_sign[i] {
                 self.mode[i] = new;
+                self.wrong_sign[i] = false;
                 changed = true;
+            } else {
+                self.wrong_sign[i] = true;
             }
         }
         changed
@@ -269,36 +293,32 @@ impl Primal {
         let n = p.group_count();
         for i in 0..n {
             self.mode[i] = classify(p.set(i), [self.y[2 * i], self.y[2 * i + 1]]);
+            self.wrong_sign[i] = false;
         }
         let (mut f, mut wr) = Self::objective(p, &self.y, w);
         let mut iterations = 0;
         loop {
             self.gradients(p, &wr);
-            // Variables and the reduced gradient.
-            self.var_group.clear();
-            self.var_dir.clear();
+            // Variables, their columns B = A J (and W B), and the reduced gradient.
+            let mut k = 0;
             for i in 0..n {
                 let set = p.set(i);
                 let y = [self.y[2 * i], self.y[2 * i + 1]];
+                let mut add = |d: [f64; 2]| {
+                    self.var_group[k] = i;
+                    self.var_dir[k] = d;
+                    k += 1;
+                };
                 match self.mode[i] {
                     PMode::Free => {
-                        self.var_group.push(i);
-                        self.var_dir.push([1.0, 0.0]);
-                        self.var_group.push(i);
-                        self.var_dir.push([0.0, 1.0]);
+                        add([1.0, 0.0]);
+                        add([0.0, 1.0]);
                     }
-                    PMode::Arc => {
-                        self.var_group.push(i);
-                        self.var_dir.push([y[1] / set.r, -y[0] / set.r]);
-                    }
-                    PMode::Line { hi } => {
-                        self.var_group.push(i);
-                        self.var_dir.push(edge_of(set, hi).0);
-                    }
+                    PMode::Arc => add([y[1] / set.r, -y[0] / set.r]),
+                    PMode::Line { hi } => add(edge_of(set, hi).0),
                     PMode::Corner { .. } | PMode::Apex => {}
                 }
             }
-            let k = self.var_group.len();
             let mut dec = 0.0;
             if k > 0 {
                 for v in 0..k {
@@ -307,37 +327,62 @@ impl Primal {
                     let c0 = &p.cols[2 * i];
                     let c1 = &p.cols[2 * i + 1];
                     let mut b = [0.0; 6];
+                    let mut wb = [0.0; 6];
                     for j in 0..6 {
                         b[j] = c0[j] * d[0] + c1[j] * d[1];
+                        wb[j] = p.w[j] * b[j];
                     }
                     self.bcol[v] = b;
+                    self.wbcol[v] = wb;
                     self.rhs[v] = -dot(d, self.grad[i]);
                 }
-                for a in 0..k {
-                    let ia = self.var_group[a];
-                    for b in 0..=a {
-                        let (ba, bb) = (&self.bcol[a], &self.bcol[b]);
-                        let mut h = 0.0;
-                        for j in 0..6 {
-                            h += ba[j] * p.w[j] * bb[j];
+                if k <= KFIX {
+                    let mut m = [[0.0; KFIX]; KFIX];
+                    self.assemble(p, k, |a, b, h| m[a][b] = h);
+                    let base = m;
+                    for a in 0..k {
+                        m[a][a] += self.arc_curvature(a, false);
+                    }
+                    if !cholesky_fixed(&mut m, k) {
+                        m = base;
+                        for a in 0..k {
+                            m[a][a] += self.arc_curvature(a, true);
                         }
-                        if self.var_group[b] == ia {
-                            h += p.lambda * dot(self.var_dir[a], self.var_dir[b]);
-                            if a == b && self.mode[ia] == PMode::Arc {
-                                h += self.mu[ia].max(0.0);
-                            }
+                        if !cholesky_fixed(&mut m, k) {
+                            return (PrimalOutcome::Numerical, iterations);
                         }
-                        self.mat[a * k + b] = h;
+                    }
+                    let mut x = [0.0; KFIX];
+                    x[..k].copy_from_slice(&self.rhs[..k]);
+                    cholesky_fixed_solve(&m, k, &mut x);
+                    self.step[..k].copy_from_slice(&x[..k]);
+                } else {
+                    let mut mat = core::mem::take(&mut self.mat);
+                    self.assemble(p, k, |a, b, h| mat[a * k + b] = h);
+                    self.mat_copy[..k * k].copy_from_slice(&mat[..k * k]);
+                    for a in 0..k {
+                        mat[a * k + a] += self.arc_curvature(a, false);
+                    }
+                    let mut ok = cholesky_in_place(&mut mat[..k * k], k);
+                    if !ok {
+                        mat[..k * k].copy_from_slice(&self.mat_copy[..k * k]);
+                        for a in 0..k {
+                            mat[a * k + a] += self.arc_curvature(a, true);
+                        }
+                        ok = cholesky_in_place(&mut mat[..k * k], k);
+                    }
+                    if ok {
+                        self.step[..k].copy_from_slice(&self.rhs[..k]);
+                        cholesky_solve_in_place(&mat[..k * k], k, &mut self.step[..k]);
+                    }
+                    self.mat = mat;
+                    if !ok {
+                        return (PrimalOutcome::Numerical, iterations);
                     }
                 }
-                if !cholesky_in_place(&mut self.mat[..k * k], k) {
-                    return (PrimalOutcome::Numerical, iterations);
-                }
-                cholesky_solve_in_place(&self.mat[..k * k], k, &mut self.rhs[..k]);
-                // rhs now holds dv; the decrement is -grad . dv.
+                // The decrement: -grad . dv = rhs . dv.
                 for v in 0..k {
-                    let i = self.var_group[v];
-                    dec += -dot(self.var_dir[v], self.grad[i]) * self.rhs[v];
+                    dec += self.rhs[v] * self.step[v];
                 }
             }
             // Solved (the decrement, twice the restricted gap, below the tolerance, or at the
@@ -346,17 +391,15 @@ impl Primal {
             // rate.
             let tol = tol_abs + tol_rel * f.abs();
             let solved = k == 0 || dec <= 1e-2 * tol || dec <= 1e-14 * f.abs();
-            if solved || dec <= 1e-4 * f.abs() {
-                if self.release(p) {
-                    if iterations >= max_it {
-                        return (PrimalOutcome::Capped, iterations);
-                    }
-                    iterations += 1;
-                    continue;
+            if (solved || dec <= 1e-4 * f.abs()) && self.release(p, false) {
+                if iterations >= max_it {
+                    return (PrimalOutcome::Capped, iterations);
                 }
-                if solved {
-                    return (PrimalOutcome::Optimal, iterations);
-                }
+                iterations += 1;
+                continue;
+            }
+            if solved {
+                return (PrimalOutcome::Optimal, iterations);
             }
             if iterations >= max_it {
                 return (PrimalOutcome::Capped, iterations);
@@ -369,8 +412,8 @@ impl Primal {
             for v in 0..k {
                 let i = self.var_group[v];
                 let d = self.var_dir[v];
-                self.dy[i][0] += d[0] * self.rhs[v];
-                self.dy[i][1] += d[1] * self.rhs[v];
+                self.dy[i][0] += d[0] * self.step[v];
+                self.dy[i][1] += d[1] * self.step[v];
             }
             let mut alpha_max = 1.0;
             let mut block: Option<(usize, PMode)> = None;
@@ -444,6 +487,17 @@ impl Primal {
                     PMode::Corner { .. } | PMode::Apex => {}
                 }
             }
+            // Blocked at once (a group on a boundary moving out): take the constraint.
+            if alpha_max <= 0.0
+                && let Some((i, m)) = block
+            {
+                self.mode[i] = m;
+                self.snap(p, i);
+                let (fs, ws) = Self::objective(p, &self.y, w);
+                f = fs;
+                wr = ws;
+                continue;
+            }
             // A constraint blocks the step: first try the whole step projected onto the sets
             // (it may settle several groups at once); it must decrease F like a Newton step.
             if alpha_max < 1.0 {
@@ -477,7 +531,7 @@ impl Primal {
             }
             if !accepted {
                 // No decrease at all: the restricted problem is solved to rounding.
-                if !self.release(p) {
+                if !self.release(p, false) {
                     return (PrimalOutcome::Optimal, iterations);
                 }
                 continue;
@@ -614,6 +668,46 @@ impl Primal {
         let z = chol.forward(&av);
         let second: f64 = z.iter().map(|x| x * x).sum();
         0.5 * (first - second).max(0.0) + rounding
+    }
+
+    /// Calls `put(a, b, H_ab)` for the lower triangle of `B^T W B + lambda J^T J` over the
+    /// `k` variables (the arcs' curvature is added by the caller).
+    #[inline]
+    fn assemble(&self, p: &ReferenceProblem, k: usize, mut put: impl FnMut(usize, usize, f64)) {
+        for a in 0..k {
+            let ia = self.var_group[a];
+            let wa = &self.wbcol[a];
+            for b in 0..=a {
+                let bb = &self.bcol[b];
+                let mut h = wa[0] * bb[0]
+                    + wa[1] * bb[1]
+                    + wa[2] * bb[2]
+                    + wa[3] * bb[3]
+                    + wa[4] * bb[4]
+                    + wa[5] * bb[5];
+                if self.var_group[b] == ia {
+                    h += p.lambda * dot(self.var_dir[a], self.var_dir[b]);
+                }
+                put(a, b, h);
+            }
+        }
+    }
+
+    /// The arc curvature on the diagonal of variable `a`: the multiplier (the Riemannian
+    /// Hessian's term), clamped at 0 when `clamp` (the fallback when it makes the system
+    /// indefinite); 0 off the arcs.
+    #[inline]
+    fn arc_curvature(&self, a: usize, clamp: bool) -> f64 {
+        let i = self.var_group[a];
+        if self.mode[i] == PMode::Arc {
+            if clamp {
+                self.mu[i].max(0.0)
+            } else {
+                self.mu[i]
+            }
+        } else {
+            0.0
+        }
     }
 
     /// `y_try = retraction of y + alpha dy` per mode.

@@ -730,7 +730,9 @@ impl ReferenceProblem {
                 let width = hi - lo;
                 if width >= TAU {
                     GroupSet::disc(g.r)
-                } else if self.dt > 0.0 && h <= FRAC_PI_2 && width >= 2.0 * h {
+                } else if self.dt > 0.0 && h <= FRAC_PI_2 && width >= 2.0 * h * (1.0 - 1e-12) {
+                    // (The tolerance: (a + h) - (a - h) rounds below 2 h; without it a third of
+                    // the steps took the trigonometric branch below, measured.)
                     // Symmetric rate window, not cut by a range end: rotate the previous
                     // direction, no trigonometry.
                     let d = self.prev_dir[i];
@@ -824,15 +826,6 @@ impl ReferenceProblem {
             [x[0] * d[1] - x[1] * d[0], x[0] * d[0] + x[1] * d[1]]
         } else {
             x
-        }
-    }
-
-    fn to_physical(&self, i: usize, y: [f64; 2]) -> [f64; 2] {
-        if self.groups[i].tilt == TiltKind::Fixed {
-            let d = self.groups[i].fixed_dir;
-            [y[1] * d[0] + y[0] * d[1], y[1] * d[1] - y[0] * d[0]]
-        } else {
-            y
         }
     }
 
@@ -979,24 +972,49 @@ impl ReferenceProblem {
             }
         }
         let mut achieved = [0.0; 6];
-        for i in 0..self.n {
-            let x = self.to_physical(i, [y[2 * i], y[2 * i + 1]]);
-            out.group_forces_n[2 * i] = x[0];
-            out.group_forces_n[2 * i + 1] = x[1];
-            let g = &self.groups[i];
+        let n = self.n;
+        let dt = self.dt;
+        // Slices of exact length let the compiler drop the per-index bounds checks.
+        let y = &y[..2 * n];
+        let forces = &mut out.group_forces_n[..2 * n];
+        let tilts = &mut out.tilt_angles_rad[..n];
+        let groups = &self.groups[..n];
+        let prev_tilts = &mut self.prev_tilt[..n];
+        let prev_dirs = &mut self.prev_dir[..n];
+        let cols = &self.cols_phys[..2 * n];
+        for i in 0..n {
+            let g = &groups[i];
+            let yi = [y[2 * i], y[2 * i + 1]];
+            let x = if g.tilt == TiltKind::Fixed {
+                let d = g.fixed_dir;
+                [yi[1] * d[0] + yi[0] * d[1], yi[1] * d[1] - yi[0] * d[0]]
+            } else {
+                yi
+            };
+            forces[2 * i] = x[0];
+            forces[2 * i + 1] = x[1];
             let f = sqrt(dot(x, x));
-            let prev = self.prev_tilt[i];
-            let (lo, hi) = self.step_interval(i);
+            let prev = prev_tilts[i];
             let mut tilt = prev;
-            let mut unit = self.prev_dir[i];
+            let mut unit = prev_dirs[i];
             if g.tilt == TiltKind::Fixed {
                 tilt = g.tilt_min;
                 unit = g.fixed_dir;
             } else if f > FORCE_EPSILON_N && g.r > 0.0 {
-                let pd = self.prev_dir[i];
+                let pd = prev_dirs[i];
                 // Angle from the previous direction: continuous, no 2 pi jumps.
                 let delta = atan2(x[0] * pd[1] - x[1] * pd[0], x[0] * pd[0] + x[1] * pd[1]);
                 tilt = prev + delta;
+                // The step's interval (as `step_interval`): the range, cut by the rate window.
+                let (mut lo, mut hi) = match g.tilt {
+                    TiltKind::Free => (f64::NEG_INFINITY, f64::INFINITY),
+                    _ => (g.tilt_min, g.tilt_max),
+                };
+                if dt > 0.0 {
+                    let h = g.rate * dt;
+                    lo = lo.max(prev - h);
+                    hi = hi.min(prev + h);
+                }
                 if g.tilt == TiltKind::Limited {
                     if tilt > g.tilt_max {
                         tilt -= TAU;
@@ -1004,34 +1022,47 @@ impl ReferenceProblem {
                         tilt += TAU;
                     }
                 }
-                tilt = tilt.clamp(lo, hi);
+                tilt = tilt.max(lo).min(hi);
                 unit = [x[0] / f, x[1] / f];
             }
             // Rotor speeds: one speed per group, clamped to each rotor's limits.
             let mut f_cmd = 0.0;
-            let base = g.rotor_start;
+            let range = g.rotor_start..g.rotor_start + g.rotor_count;
             let omega = if g.k_alive > 0.0 {
                 sqrt(f / g.k_alive)
             } else {
                 0.0
             };
-            for j in base..base + g.rotor_count {
-                let s = if g.r == 0.0 || self.rotor_failed[j] {
+            let speeds = &mut out.rotor_speeds_rad_s[range.clone()];
+            let failed = &self.rotor_failed[range.clone()];
+            let (smin, smax) = (
+                &self.rotor_min[range.clone()],
+                &self.rotor_max[range.clone()],
+            );
+            let k = &self.rotor_k[range];
+            for j in 0..speeds
+                .len()
+                .min(failed.len())
+                .min(smin.len())
+                .min(smax.len())
+                .min(k.len())
+            {
+                let s = if g.r == 0.0 || failed[j] {
                     0.0
                 } else {
-                    omega.clamp(self.rotor_min[j], self.rotor_max[j])
+                    omega.max(smin[j]).min(smax[j])
                 };
-                out.rotor_speeds_rad_s[j] = s;
-                f_cmd += self.rotor_k[j] * s * s;
+                speeds[j] = s;
+                f_cmd += k[j] * s * s;
             }
-            out.tilt_angles_rad[i] = tilt;
-            self.prev_tilt[i] = tilt;
-            self.prev_dir[i] = unit;
+            tilts[i] = tilt;
+            prev_tilts[i] = tilt;
+            prev_dirs[i] = unit;
             // What the rotors make: f_cmd along the thrust direction.
             let xc = [unit[0] * f_cmd, unit[1] * f_cmd];
+            let (c0, c1) = (&cols[2 * i], &cols[2 * i + 1]);
             for k in 0..6 {
-                achieved[k] +=
-                    self.cols_phys[2 * i][k] * xc[0] + self.cols_phys[2 * i + 1][k] * xc[1];
+                achieved[k] += c0[k] * xc[0] + c1[k] * xc[1];
             }
         }
         let mut unallocated = [0.0; 6];
