@@ -173,19 +173,22 @@ impl Primal {
 
     /// Gradients per group and the arc multipliers at `self.y`.
     fn gradients(&mut self, p: &ReferenceProblem, wr: &Vec6) {
-        for i in 0..p.group_count() {
-            let c0 = &p.cols[2 * i];
-            let c1 = &p.cols[2 * i + 1];
-            let y = [self.y[2 * i], self.y[2 * i + 1]];
-            let mut g = [p.lambda * y[0], p.lambda * y[1]];
+        // Slices of exact length let the compiler drop the bounds checks in the loop.
+        let n = p.group_count();
+        let (cols, sets, y) = (&p.cols[..2 * n], &p.sets[..n], &self.y[..2 * n]);
+        let (grad, mu, mode) = (&mut self.grad[..n], &mut self.mu[..n], &self.mode[..n]);
+        for i in 0..n {
+            let (c0, c1) = (&cols[2 * i], &cols[2 * i + 1]);
+            let yi = [y[2 * i], y[2 * i + 1]];
+            let mut g = [p.lambda * yi[0], p.lambda * yi[1]];
             for k in 0..6 {
                 g[0] += c0[k] * wr[k];
                 g[1] += c1[k] * wr[k];
             }
-            self.grad[i] = g;
-            let r = p.set(i).r;
-            self.mu[i] = match self.mode[i] {
-                PMode::Arc | PMode::Corner { .. } if r > 0.0 => -dot(y, g) / (r * r),
+            grad[i] = g;
+            let r = sets[i].r;
+            mu[i] = match mode[i] {
+                PMode::Arc | PMode::Corner { .. } if r > 0.0 => -dot(yi, g) / (r * r),
                 _ => 0.0,
             };
         }
@@ -339,12 +342,11 @@ impl Primal {
                 if k <= KFIX {
                     let mut m = [[0.0; KFIX]; KFIX];
                     self.assemble(p, k, |a, b, h| m[a][b] = h);
-                    let base = m;
                     for a in 0..k {
                         m[a][a] += self.arc_curvature(a, false);
                     }
                     if !cholesky_fixed(&mut m, k) {
-                        m = base;
+                        self.assemble(p, k, |a, b, h| m[a][b] = h);
                         for a in 0..k {
                             m[a][a] += self.arc_curvature(a, true);
                         }
@@ -674,19 +676,21 @@ impl Primal {
     /// `k` variables (the arcs' curvature is added by the caller).
     #[inline]
     fn assemble(&self, p: &ReferenceProblem, k: usize, mut put: impl FnMut(usize, usize, f64)) {
+        let (groups, dirs) = (&self.var_group[..k], &self.var_dir[..k]);
+        let (bcol, wbcol) = (&self.bcol[..k], &self.wbcol[..k]);
         for a in 0..k {
-            let ia = self.var_group[a];
-            let wa = &self.wbcol[a];
+            let ia = groups[a];
+            let wa = &wbcol[a];
             for b in 0..=a {
-                let bb = &self.bcol[b];
+                let bb = &bcol[b];
                 let mut h = wa[0] * bb[0]
                     + wa[1] * bb[1]
                     + wa[2] * bb[2]
                     + wa[3] * bb[3]
                     + wa[4] * bb[4]
                     + wa[5] * bb[5];
-                if self.var_group[b] == ia {
-                    h += p.lambda * dot(self.var_dir[a], self.var_dir[b]);
+                if groups[b] == ia {
+                    h += p.lambda * dot(dirs[a], dirs[b]);
                 }
                 put(a, b, h);
             }
@@ -712,19 +716,20 @@ impl Primal {
 
     /// `y_try = retraction of y + alpha dy` per mode.
     fn retract(&mut self, p: &ReferenceProblem, alpha: f64) {
-        for i in 0..p.group_count() {
-            let set = p.set(i);
-            let y = [self.y[2 * i], self.y[2 * i + 1]];
-            let dy = self.dy[i];
-            let mut t = [y[0] + alpha * dy[0], y[1] + alpha * dy[1]];
-            if self.mode[i] == PMode::Arc {
+        let n = p.group_count();
+        let (sets, y, dy) = (&p.sets[..n], &self.y[..2 * n], &self.dy[..n]);
+        let (mode, out) = (&self.mode[..n], &mut self.y_try[..2 * n]);
+        for i in 0..n {
+            let mut t = [y[2 * i] + alpha * dy[i][0], y[2 * i + 1] + alpha * dy[i][1]];
+            if mode[i] == PMode::Arc {
                 let nt = sqrt(dot(t, t));
                 if nt > 0.0 {
-                    t = [set.r * t[0] / nt, set.r * t[1] / nt];
+                    let s = sets[i].r / nt;
+                    t = [t[0] * s, t[1] * s];
                 }
             }
-            self.y_try[2 * i] = t[0];
-            self.y_try[2 * i + 1] = t[1];
+            out[2 * i] = t[0];
+            out[2 * i + 1] = t[1];
         }
     }
 
