@@ -35,70 +35,77 @@
 //!   of each disc, warm-started.
 //! - [`Realtime`] (`realtime`): our exact solver of (R1)-(R2); see below.
 //!
-//! ## The real-time solver: semismooth Newton on the 6-dimensional dual
-//! The Fenchel dual of (R1)-(R2) has one variable per wrench component, whatever the number of
-//! groups:
+//! ## The real-time solver: a primal active set with Newton steps on the arcs
+//! **Fast path.** The unconstrained optimum `y = P w` (one precomputed `2n x 6` product,
+//! `P = (A^T W A + lambda I)^-1 A^T W`) is checked first; when every group is inside its set it
+//! is the optimum (0 iterations).
+//!
+//! **Primal method** (`primal.rs`). Every iterate is feasible. Each group has a mode: free
+//! (`y_i` inside, 2 variables), on the arc (`|y_i| = f_max_i`, 1 variable: the arc length
+//! `s` along the tangent `tau_i`), on a wedge edge's line (`y_i = t d_e`, 1 variable), at a
+//! corner (arc and edge, 0) or at the apex (`y_i = 0`, 0). With `J` the basis of the
+//! variables and `B = A J`, a Newton step on the problem restricted to the modes solves
 //!
 //! ```text
-//! minimize_u  phi(u) = u^T w + 1/2 u^T W^-1 u + sum_i h_i(-A_i^T u)                      (D1)
-//! h_i(s) = max_{x in C_i} s.x - lambda/2 |x|^2,   grad h_i(s) = Proj_{C_i}(s / lambda)      (D2)
-//! x(u)_i = Proj_{C_i}(-A_i^T u / lambda),  grad phi(u) = w + W^-1 u - A x(u)              (D3)
+//! (B^T W B + lambda J^T J + diag(mu_arc)) dv = -J^T grad F,   mu_i = -(y_i . grad_i F) / r_i^2   (M1)
 //! ```
 //!
-//! At the optimum `u* = W (A x* - w)` (the weighted wrench error) and `x* = x(u*)`.
-//! Why this method:
-//! - **Every iterate is feasible**: `x(u)` is a projection, so stopping early (iteration cap)
-//!   still returns an admissible command, and the duality gap certifies its quality:
-//!   `F(x(u)) + phi(u) = 1/2 g^T W g` with `g = grad phi(u)` (the inner maximization of (D2)
-//!   is exact, so complementarity holds by construction). We stop when
-//!   `1/2 g^T W g <= gap_tolerance_abs + gap_tolerance_rel F` (defaults 1e-30, 1e-20, reached
-//!   by the quadratic convergence; a stall at the rounding level is accepted at 1e-12
-//!   relative). The tests check the KKT conditions independently with
-//!   [`ReferenceProblem::kkt_residual`] (relative residual <= 1e-6).
-//! - **The Newton system is 6 x 6 for any vehicle**: the generalized Hessian is
-//!   `W^-1 + (1/lambda) sum_i A_i J_i A_i^T` with `J_i` the 2 x 2 derivative of the projection
-//!   (identity inside; `rho (I - e e^T)` on the arc; `d d^T` on an edge; zero at a vertex).
-//!   It is positive definite (`>= W^-1`) always, so a group at zero force, a vertex or a
-//!   failed group never makes it singular (the pitfall of Newton on cone multipliers).
-//! - **Multipliers are bounded a priori**: `u = W (A x - w)` with `|x_i| <= f_max_i`.
-//! - The projections onto disc-and-wedge sets are strongly semismooth, so the Newton steps
-//!   converge quadratically near the solution; an Armijo line search on `phi` (strongly convex,
-//!   with Lipschitz gradient) makes it globally convergent.
-//! - **Fast path**: the unconstrained optimum `x = P w` (one precomputed `2n x 6` product) is
-//!   checked first; when every group is inside its set it is the optimum (0 iterations).
-//!   Otherwise Newton starts from the better of the previous step's dual and the dual of the
-//!   unconstrained optimum, `u = W (A P w - w)`, whose `x(u)` is exactly the clipped
-//!   pseudo-inverse: the exact path starts where `pinv` ends.
+//! where `mu_i` is the arc's multiplier: the circle's curvature enters the Hessian exactly
+//! through it (Newton on the arcs as a manifold, with the retraction
+//! `y_i <- r_i (y_i + s tau_i) / |y_i + s tau_i|`); if it makes the system indefinite (a
+//! wrong-sign multiplier far from the solution) it is clamped at 0. The step stops at the
+//! first constraint it would cross (a free group reaching its disc or an edge, an arc reaching
+//! an edge, a line reaching its ends), after first trying the whole step projected onto the
+//! sets (it may settle several groups at once); an Armijo search on `F` keeps the method
+//! monotone. When the restricted problem is solved (Newton decrement below the tolerance, or
+//! nearly so), constraints whose multipliers are negative (`mu_i`, or an edge's
+//! `nu = -n . grad_i F`) are released and the iteration goes on. The start is the better (in
+//! `F`) of the clipped pseudo-inverse `Proj(P w)` and the previous step's solution.
 //!
-//! **Fallback: a primal log-barrier method.** With many saturated groups the dual (D1) is
-//! nearly non-smooth: each saturated group adds `f_max |A_i^T u|` whose curvature changes by
-//! a factor of about `1 / lambda` across the kink `A_i^T u = 0`, and Newton steps cycle across
-//! it (measured: on random unattainable wrenches about 60% of the active calls). When a line
-//! search has to cut a step below 1/64, or after `max_iterations` (default 30), the solver
-//! switches to path following on
-//! `t F(y) - sum_i [log(f_max_i^2 - |y_i|^2) + sum_edges log(-n . y_i)]`, whose Newton systems
-//! are again 6 x 6 by Woodbury (`(t W)^-1 + A D^-1 A^T`, `D` block-diagonal 2 x 2). It is a
-//! self-concordant barrier of parameter `nu <= 3 n`, so path following has the classical
-//! proven bound of `O(sqrt(nu) log(nu / (t0 eps)))` Newton steps; ours multiplies `t` by 20
-//! per centering and is capped at 150 steps. It stops at a loose bound `nu / t <= 1e-5 F`,
-//! then a dual Newton polish from `u = W (A y - w)` finishes on the boundary; if the polish
-//! does not certify, the barrier goes on to `nu / t <= 1e-10 F` (a certified objective within
-//! 1e-8 relative is accepted). [`AllocationInfo::certificate`] says which certificate holds.
+//! **Certificate, needing no second solver.** With the multipliers of the final modes kept
+//! where nonnegative, the Lagrangian `L` is a quadratic with Hessian `Q = H + M`
+//! (`H = A^T W A + lambda I`, `M` the arc multipliers), so weak duality gives
 //!
-//! **Iteration bound and cost.** Every phase is capped (dual Newton 30, barrier 150 + 150,
-//! polish 10 iterations; at most 31 trial points per line search), so the worst case is a
-//! fixed, data-independent number of 6 x 6 factorizations. The dual phase's convergence
-//! theory (Armijo on a strongly convex function with Lipschitz gradient and uniformly positive
-//! definite generalized Hessians) gives only a linear rate whose constant is the condition
-//! number of (D1), about 1e8: useless as a bound, which is why the barrier is there.
+//! ```text
+//! F(y) - F*  <=  F(y) - min L  =  1/2 v^T Q^-1 v  (+ rounding of the active constraints)   (M2)
+//! v^T Q^-1 v = sum_i |v_i|^2 / Lambda_i - |L^-1 sum_i A_i v_i / Lambda_i|^2                 (M3)
+//! ```
 //!
-//! **Honest weaknesses (measured by `omav bench`, see the README table).** The fast path is
-//! one `2n x 6` product, `n` projections, `n` `atan2` and square roots (criterion: about
-//! 0.15-0.3 us). Active calls that the dual Newton solves take a few 6 x 6 factorizations;
-//! those that need the barrier (most calls on far-unattainable wrenches) take 20-60 us:
-//! about 3 times faster than Clarabel, not the 50 times we aimed for. A better
-//! globalization of the dual Newton, or an exact active-set method on the cone multipliers,
-//! is the open work.
+//! with `v` the Lagrangian's gradient at `y` (the reduced gradient plus any part a
+//! wrong-sign multiplier cannot absorb), `Lambda_i = lambda + mu_i` and `L L^T = S =
+//! W^-1 + sum_i A_i A_i^T / Lambda_i` (Woodbury: one 6 x 6 Cholesky, whatever the number of
+//! groups). The call is `Solved`/`Saturated` with [`Certificate::DualGap`] when (M2) is below
+//! `gap_tolerance_abs + gap_tolerance_rel F` (defaults 1e-24 and 1e-13: the rounding floor of
+//! (M2) is about 1e-14 F). The tests check the KKT conditions independently with
+//! [`ReferenceProblem::kkt_residual`] (relative residual <= 1e-6).
+//!
+//! **Fallbacks.** When the primal method does not certify within its cap (4 n + 8 steps), an
+//! active set on the edges around a projected Newton method on the dual of the disc
+//! multipliers takes over from the primal's modes and multipliers (eqs. (M4): the dual of the
+//! problem restricted to the modes, `d(mu) = min_y L(y, mu)`, is smooth and concave in
+//! `mu >= 0`; its Newton system is `m x m` over the active discs; `max_iterations` steps,
+//! default 10, each with at most `line_search_max` trial points). If that fails too, a primal
+//! log-barrier method (self-concordant, parameter `nu <= 3 n`; Newton systems 6 x 6 by
+//! Woodbury; at most 60 steps to a loose gap), a dual polish from its multipliers, and a
+//! second barrier run to 1e-10 ([`Certificate::Barrier`]). Past every cap the best feasible
+//! point of all phases is returned as `MaxIterations`. [`Realtime::iteration_cap`] is the sum
+//! of the caps (172 steps for six groups), so the worst case is a fixed, data-independent
+//! amount of work; every step is one 6 x 6 or `k x k` (`k <= 2 n`) factorization.
+//!
+//! **Why this method.** The dual methods we tried first converge slowly or cycle when many
+//! groups saturate: the dual of the wrench (one variable per wrench component) is nearly
+//! non-smooth with `lambda` small, and Newton on the disc multipliers alone has to travel six
+//! decades of `mu` from a cold start. The primal method starts where the pseudo-inverse ends,
+//! is feasible at every step (stopping early still returns an admissible command), and
+//! reaches Newton's quadratic rate within a few steps on most unattainable wrenches (median 6
+//! steps on random ones, 1-2 on a smooth trajectory from the previous step).
+//!
+//! **Honest weaknesses (measured by `omav bench`, see the README table).** Attainable
+//! wrenches that saturate some groups (the solution then rests on the tiny `lambda`, and the
+//! arcs' multipliers are of its order) converge only linearly for many steps and often end in
+//! the fallbacks; they are a few percent of the active calls on random wrenches. Cold starts
+//! on independent random wrenches take about 6 Newton steps at about 0.5 us each: above the
+//! 1.5 us target at p50.
 //!
 //! ## Tilts, idle speed, priorities, faults
 //! - Tilts are continuous: `a = a_prev + atan2(sin(a - a_prev), cos(a - a_prev))` never jumps
@@ -212,8 +219,9 @@ pub struct AllocationInfo {
 pub enum Certificate {
     /// The unconstrained optimum is feasible: exact.
     Unconstrained,
-    /// The dual Newton iterate: duality gap `1/2 g^T W g` below the gap tolerance; the KKT
-    /// conditions hold at the level of that gap.
+    /// A duality gap below the gap tolerance: the Lagrangian bound (M2) of the primal method
+    /// or the disc-multiplier dual of the fallback; the KKT conditions hold at the level of
+    /// that gap.
     DualGap,
     /// The barrier fallback: objective within `nu / (t F)` (at most 1e-8 relative) of the
     /// optimum, but the point may be strictly inside active cones (KKT not tight).
@@ -273,12 +281,13 @@ pub struct AllocatorSettings {
     pub torque_priority_factor: f64,
     /// Wrench error (N or N m, any component) above which a solution is `Saturated`.
     pub saturation_tolerance: f64,
-    /// `realtime`: cap on Newton iterations.
+    /// `realtime`: cap on the Newton steps of the dual fallback (the primal method has its own
+    /// cap, `4 n + 8`).
     pub max_iterations: u32,
-    /// `realtime`: cap on backtracking steps per iteration.
+    /// `realtime`: cap on backtracking steps per iteration of the dual fallback.
     pub line_search_max: u32,
-    /// `realtime`: stop when the duality gap is below `gap_tolerance_abs + rel * objective`
-    /// (dimensionless).
+    /// `realtime`: a call is certified when its duality gap is below `gap_tolerance_abs +
+    /// rel * objective` (dimensionless; the gap's rounding floor is about 1e-14).
     pub gap_tolerance_rel: f64,
     /// `realtime`: absolute part of the gap tolerance (units of the objective, N^2 weighted).
     pub gap_tolerance_abs: f64,

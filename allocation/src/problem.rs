@@ -908,9 +908,13 @@ impl ReferenceProblem {
     }
 
     /// Duality gap certificate of a physical `x` for wrench `w`, needing no second solver:
-    /// `F(x) + phi(u)` with `u = W (A x - w)` and the dual function `phi` of the crate docs
-    /// (D1). By weak duality `F(x) - F* <= gap` for any feasible `x`; it is zero exactly at the
-    /// optimum (then `u` is the optimal dual). Needs `lambda > 0`.
+    /// `F(x) + phi(u)` with `u = W (A x - w)` and the Fenchel dual of (R1)-(R2) in the wrench
+    /// variable, `phi(u) = u^T w + 1/2 u^T W^-1 u + sum_i h_i(-A_i^T u)` with
+    /// `h_i(s) = max_{x in C_i} s.x - lambda/2 |x|^2` (attained at `Proj_{C_i}(s / lambda)`). By
+    /// weak duality `F(x) - F* <= gap` for any feasible `x`; it is zero exactly at the optimum
+    /// (then `u` is the optimal dual). Needs `lambda > 0`. Independent of the certificate
+    /// `realtime` uses, so tests can cross-check it; with `lambda` small it magnifies the
+    /// rounding of `u` by `1 / lambda`, so it is a loose bound near attainable optima.
     #[must_use]
     pub fn duality_gap(&self, x: &[f64], w: &[f64; 6]) -> f64 {
         let mut ay = [0.0; 6];

@@ -1,19 +1,19 @@
-//! `realtime`: the exact solver of the reference problem by an active set on the wedge edges
-//! around a projected Newton method on the dual of the disc multipliers (see the crate docs for
-//! the math and the reasons).
+//! `realtime`: the exact solver of the reference problem (see the crate docs, "the real-time
+//! solver", for the math and the reasons).
 //!
-//! Per call: the fast path `y = P w` and a membership check; when a set is violated, each
-//! group gets a mode (free, on one wedge edge, at the apex) and Newton iterations on the disc
-//! multipliers `mu` solve the problem restricted to those modes (eqs. (M1)-(M4) of the crate
-//! docs); the modes are then checked against the edge multipliers and the edges, and changed
-//! where they are wrong. Each evaluation of `mu` is one 6 x 6 assembly, Cholesky and solve;
-//! each Newton step adds an `m x m` system over the `m` groups whose disc is active.
-//! Deterministic (no randomness, no timing), allocation-free, `no_std`.
+//! Per call: the fast path `y = P w` and a membership check; when a set is violated, the
+//! primal active-set Newton method of `primal.rs` from the better of the clipped
+//! pseudo-inverse and the previous solution, certified by the Lagrangian bound (M2)-(M3). If
+//! it does not certify within its cap, the fallbacks of this file: an active set on the wedge
+//! edges around a projected Newton method on the dual of the disc multipliers (each
+//! evaluation one 6 x 6 assembly, Cholesky and solve; each Newton step an `m x m` system over
+//! the active discs), then the primal log-barrier method and a polish. Deterministic (no
+//! randomness, no timing), allocation-free, `no_std`.
 //!
-//! **Weakness**: the work of an active call grows with how far the warm start is from the
-//! solution; on independent random wrenches far outside the attainable set a cold start needs
-//! several steps. Every phase is capped; past the caps the output is feasible with the best
-//! certified gap and flagged [`Status::MaxIterations`].
+//! **Weakness**: the work of an active call grows with how far the start is from the
+//! solution; independent random wrenches far outside the attainable set take about six
+//! Newton steps from a cold start. Every phase is capped; past the caps the output is feasible
+//! with the best point found and flagged [`Status::MaxIterations`].
 
 use crate::linalg::{Chol6, Mat6, Vec6, cholesky_in_place, cholesky_solve_in_place};
 use crate::primal::{PMode, Primal, PrimalOutcome, edge_of, half_plane};
@@ -222,6 +222,18 @@ fn evaluate(
 }
 
 impl Realtime {
+    /// The most iterations one call can take (every phase capped): primal Newton steps,
+    /// dual Newton steps of the fallback, barrier steps and the polish, `4 n + 8 +
+    /// max_iterations + 2 * 60 + 10` for `n` groups. [`AllocationInfo::iterations`] never
+    /// exceeds it.
+    #[must_use]
+    pub fn iteration_cap(&self) -> u32 {
+        self.primal_iterations
+            + self.max_iterations
+            + 2 * self.barrier_iterations
+            + self.polish_iterations
+    }
+
     fn refresh(&mut self) {
         for (i, gb) in self.g_blocks.iter_mut().enumerate() {
             *gb = Mat6::zero();
