@@ -101,14 +101,7 @@ impl Chol6 {
     #[inline]
     #[must_use]
     pub fn solve(&self, b: &Vec6) -> Vec6 {
-        let mut y = [0.0; 6];
-        for i in 0..6 {
-            let mut s = b[i];
-            for k in 0..i {
-                s -= self.l[i][k] * y[k];
-            }
-            y[i] = s * self.inv_diag[i];
-        }
+        let y = self.forward(b);
         let mut x = [0.0; 6];
         for i in (0..6).rev() {
             let mut s = y[i];

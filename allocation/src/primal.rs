@@ -64,6 +64,30 @@ pub(crate) fn half_plane(set: &GroupSet) -> bool {
         && (set.n_lo[0] - set.n_hi[0]).abs() + (set.n_lo[1] - set.n_hi[1]).abs() <= 1e-12
 }
 
+/// The edge multipliers at a wedge's apex from the group's gradient `g`: `-g = nu_hi n_hi +
+/// nu_lo n_lo` by Cramer's rule; returns `(nu_hi, nu_lo, det)` (`det = 0` for a half plane).
+pub(crate) fn apex_multipliers(set: &GroupSet, g: [f64; 2]) -> (f64, f64, f64) {
+    let (a, b) = (set.n_hi, set.n_lo);
+    let det = a[0] * b[1] - a[1] * b[0];
+    let q = [-g[0], -g[1]];
+    (
+        (q[0] * b[1] - q[1] * b[0]) / det,
+        (a[0] * q[1] - a[1] * q[0]) / det,
+        det,
+    )
+}
+
+/// The step `a >= 0` at which `y + a dy` reaches the line of a wedge's edge, if it moves
+/// toward it (0 when already on or, by rounding, past it).
+fn edge_crossing(set: &GroupSet, y: [f64; 2], dy: [f64; 2], hi: bool) -> Option<f64> {
+    if set.kind != SetKind::Wedge {
+        return None;
+    }
+    let (_, n) = edge_of(set, hi);
+    let s = dot(n, dy);
+    (s > 0.0).then(|| (-dot(n, y) / s).max(0.0))
+}
+
 #[inline]
 fn dot(a: [f64; 2], b: [f64; 2]) -> f64 {
     a[0] * b[0] + a[1] * b[1]
@@ -251,12 +275,7 @@ impl Primal {
                         }
                     }
                     _ => {
-                        // -grad F = nu_hi n_hi + nu_lo n_lo.
-                        let (a, b) = (set.n_hi, set.n_lo);
-                        let det = a[0] * b[1] - a[1] * b[0];
-                        let q = [-g[0], -g[1]];
-                        let nu_hi = (q[0] * b[1] - q[1] * b[0]) / det;
-                        let nu_lo = (a[0] * q[1] - a[1] * q[0]) / det;
+                        let (nu_hi, nu_lo, det) = apex_multipliers(set, g);
                         let t = tol * (1.0 + 1.0 / det.abs());
                         if !(det.abs() > 1e-12) || nu_hi.min(nu_lo) >= -t {
                             PMode::Apex
@@ -445,27 +464,17 @@ impl Primal {
                             };
                             consider(a, PMode::Arc, &mut alpha_max);
                         }
-                        if set.kind == SetKind::Wedge {
-                            for hi in [true, false] {
-                                let (_, nn) = edge_of(set, hi);
-                                let s = dot(nn, dy);
-                                if s > 0.0 {
-                                    let a = -dot(nn, y) / s;
-                                    consider(a.max(0.0), PMode::Line { hi }, &mut alpha_max);
-                                }
+                        for hi in [true, false] {
+                            if let Some(a) = edge_crossing(set, y, dy, hi) {
+                                consider(a, PMode::Line { hi }, &mut alpha_max);
                             }
                         }
                     }
                     PMode::Arc => {
-                        if set.kind == SetKind::Wedge {
-                            // The retraction keeps the sign of n . (y + a dy).
-                            for hi in [true, false] {
-                                let (_, nn) = edge_of(set, hi);
-                                let s = dot(nn, dy);
-                                if s > 0.0 {
-                                    let a = -dot(nn, y) / s;
-                                    consider(a.max(0.0), PMode::Corner { hi }, &mut alpha_max);
-                                }
+                        // The retraction keeps the sign of n . (y + a dy).
+                        for hi in [true, false] {
+                            if let Some(a) = edge_crossing(set, y, dy, hi) {
+                                consider(a, PMode::Corner { hi }, &mut alpha_max);
                             }
                         }
                     }
@@ -493,11 +502,7 @@ impl Primal {
             if alpha_max <= 0.0
                 && let Some((i, m)) = block
             {
-                self.mode[i] = m;
-                self.snap(p, i);
-                let (fs, ws) = Self::objective(p, &self.y, w);
-                f = fs;
-                wr = ws;
+                (f, wr) = self.settle(p, w, i, m);
                 continue;
             }
             // A constraint blocks the step: first try the whole step projected onto the sets
@@ -542,11 +547,7 @@ impl Primal {
                 && alpha_max < 1.0
                 && let Some((i, m)) = block
             {
-                self.mode[i] = m;
-                self.snap(p, i);
-                let (fs, ws) = Self::objective(p, &self.y, w);
-                f = fs;
-                wr = ws;
+                (f, wr) = self.settle(p, w, i, m);
             }
         }
     }
@@ -612,11 +613,7 @@ impl Primal {
                         }
                     }
                     _ => {
-                        let (a, b) = (set.n_hi, set.n_lo);
-                        let det = a[0] * b[1] - a[1] * b[0];
-                        let q = [-g[0], -g[1]];
-                        let nu_hi = (q[0] * b[1] - q[1] * b[0]) / det;
-                        let nu_lo = (a[0] * q[1] - a[1] * q[0]) / det;
+                        let (nu_hi, nu_lo, _) = apex_multipliers(set, g);
                         if nu_hi >= 0.0 && nu_lo >= 0.0 {
                             [0.0, 0.0]
                         } else {
@@ -731,6 +728,14 @@ impl Primal {
             out[2 * i] = t[0];
             out[2 * i + 1] = t[1];
         }
+    }
+
+    /// Gives group `i` the mode of the constraint that blocked it, puts it exactly there, and
+    /// returns the new `F` and `W (A y - w)`.
+    fn settle(&mut self, p: &ReferenceProblem, w: &Vec6, i: usize, m: PMode) -> (f64, Vec6) {
+        self.mode[i] = m;
+        self.snap(p, i);
+        Self::objective(p, &self.y, w)
     }
 
     /// Puts group `i` exactly on its (new) mode's piece.

@@ -16,7 +16,7 @@
 //! with the best point found and flagged [`Status::MaxIterations`].
 
 use crate::linalg::{Chol6, Mat6, Vec6, cholesky_in_place, cholesky_solve_in_place};
-use crate::primal::{PMode, Primal, PrimalOutcome, edge_of, half_plane};
+use crate::primal::{PMode, Primal, PrimalOutcome, apex_multipliers, edge_of, half_plane};
 use crate::problem::{GroupSet, ReferenceProblem, SetKind};
 use crate::{
     AllocError, AllocationInfo, AllocationOutput, Allocator, AllocatorSettings, Certificate, Status,
@@ -332,11 +332,8 @@ impl Realtime {
                             Mode::Apex
                         }
                     } else {
-                        // g = nu_hi n_hi + nu_lo n_lo (2 x 2, by Cramer).
-                        let (a, b) = (set.n_hi, set.n_lo);
-                        let det = a[0] * b[1] - a[1] * b[0];
-                        let nu_hi = (g[0] * b[1] - g[1] * b[0]) / det;
-                        let nu_lo = (a[0] * g[1] - a[1] * g[0]) / det;
+                        // g = -grad_i F here (y_i = 0) = nu_hi n_hi + nu_lo n_lo.
+                        let (nu_hi, nu_lo, det) = apex_multipliers(set, [-g[0], -g[1]]);
                         let scale = gtol * (1.0 + 1.0 / det.abs());
                         if nu_hi.min(nu_lo) >= -scale || !det.is_finite() || det == 0.0 {
                             Mode::Apex
@@ -355,32 +352,32 @@ impl Realtime {
         changed
     }
 
-    fn eval_current(&mut self, w: &Vec6) -> Option<Eval> {
+    /// Evaluates the dual at `mu` into `y`, `lam` (or at `mu_try` into the trial buffers).
+    fn eval_at(&mut self, w: &Vec6, trial: bool) -> Option<Eval> {
+        let (mu, y, lam) = if trial {
+            (&self.mu_try, &mut self.y_try, &mut self.lam_try)
+        } else {
+            (&self.mu, &mut self.y, &mut self.lam)
+        };
         evaluate(
             &self.problem,
             &self.g_step,
             &self.mode,
             &self.line_dir,
             &self.line_col,
-            &self.mu,
+            mu,
             w,
-            &mut self.y,
-            &mut self.lam,
+            y,
+            lam,
         )
     }
 
+    fn eval_current(&mut self, w: &Vec6) -> Option<Eval> {
+        self.eval_at(w, false)
+    }
+
     fn eval_trial(&mut self, w: &Vec6) -> Option<Eval> {
-        evaluate(
-            &self.problem,
-            &self.g_step,
-            &self.mode,
-            &self.line_dir,
-            &self.line_col,
-            &self.mu_try,
-            w,
-            &mut self.y_try,
-            &mut self.lam_try,
-        )
+        self.eval_at(w, true)
     }
 
     fn accept_trial(&mut self) {

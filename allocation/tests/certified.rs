@@ -2,19 +2,16 @@
 //! wrenches from moderate to far outside the attainable set, without and with the tilt-rate
 //! limit, each checked against the cap and the certificate (no `MaxIterations`).
 
+mod common;
+
+use common::{Lcg, random_wrench};
 use omav_allocation::{Allocator, AllocatorSettings, Certificate, Realtime, Status};
 use omav_model::Vehicle;
 
 #[test]
 fn every_call_is_certified_within_the_cap() {
     let v = Vehicle::bodie2019();
-    let mut seed = 0x5eed_u64;
-    let mut rnd = move || {
-        seed = seed
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        ((seed >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
-    };
+    let mut rng = Lcg(0x5eed);
     for dt in [0.0, v.control_period_s()] {
         let settings = AllocatorSettings {
             dt_s: dt,
@@ -26,14 +23,7 @@ fn every_call_is_certified_within_the_cap() {
         let mut active = 0;
         for k in 0..3000 {
             let s = [30.0, 150.0][k % 2];
-            let w = [
-                s * rnd(),
-                s * rnd(),
-                v.weight_n() + s * rnd(),
-                0.1 * s * rnd(),
-                0.1 * s * rnd(),
-                0.1 * s * rnd(),
-            ];
+            let w = random_wrench(&v, s, &mut rng);
             let info = rt.allocate(&w, &mut out);
             assert!(
                 matches!(info.status, Status::Solved | Status::Saturated),

@@ -32,13 +32,7 @@ fn realtime_matches_clarabel_and_respects_tilt_limits() {
     if !Strategy::Clarabel.available() {
         return;
     }
-    let mut seed = 7u64;
-    let mut rnd = move || {
-        seed = seed
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        ((seed >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
-    };
+    let mut rng = Lcg(7);
     for name in VEHICLES {
         let v = vehicle(name);
         for dt in [0.0, v.control_period_s()] {
@@ -48,14 +42,7 @@ fn realtime_matches_clarabel_and_respects_tilt_limits() {
             let mut o2 = cl.new_output();
             for k in 0..300 {
                 let s = [3.0, 15.0, 60.0][k % 3];
-                let w = [
-                    s * rnd(),
-                    s * rnd(),
-                    v.weight_n() + s * rnd(),
-                    0.1 * s * rnd(),
-                    0.1 * s * rnd(),
-                    0.1 * s * rnd(),
-                ];
+                let w = random_wrench(&v, s, &mut rng);
                 let tilts: Vec<f64> = rt.problem().tilts_rad().to_vec();
                 cl.reset(&tilts).unwrap();
                 let i1 = rt.allocate(&w, &mut o1);

@@ -64,3 +64,29 @@ pub fn max_abs_diff(a: &[f64; 6], b: &[f64; 6]) -> f64 {
         .map(|(x, y)| (x - y).abs())
         .fold(0.0, f64::max)
 }
+
+/// A seeded linear congruential generator: portable, reproducible test sequences.
+pub struct Lcg(pub u64);
+
+impl Lcg {
+    /// Uniform in [-1, 1].
+    pub fn sym(&mut self) -> f64 {
+        self.0 = self
+            .0
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        ((self.0 >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
+    }
+}
+
+/// A random wrench around hover: forces up to `s` N, torques up to `s / 10` N m.
+pub fn random_wrench(v: &Vehicle, s: f64, rng: &mut Lcg) -> [f64; 6] {
+    [
+        s * rng.sym(),
+        s * rng.sym(),
+        v.weight_n() + s * rng.sym(),
+        0.1 * s * rng.sym(),
+        0.1 * s * rng.sym(),
+        0.1 * s * rng.sym(),
+    ]
+}
