@@ -84,7 +84,9 @@
 //! multipliers takes over from the primal's modes and multipliers (eqs. (M4): the dual of the
 //! problem restricted to the modes, `d(mu) = min_y L(y, mu)`, is smooth and concave in
 //! `mu >= 0`; its Newton system is `m x m` over the active discs; `max_iterations` steps,
-//! default 10, each with at most `line_search_max` trial points). If that fails too, a primal
+//! default 10, each with at most `line_search_max` trial points; its result is polished by
+//! up to 4 primal steps, [`Certificate::DualGap`] if they certify it by (M2), else
+//! [`Certificate::ObjectiveBound`] on the dual's gap). If that fails too, a primal
 //! log-barrier method (self-concordant, parameter `nu <= 3 n`; Newton systems 6 x 6 by
 //! Woodbury; at most 60 steps to a loose gap), a dual polish from its multipliers, and a
 //! second barrier run to 1e-10 ([`Certificate::Barrier`]). Past every cap the best feasible
@@ -219,10 +221,13 @@ pub struct AllocationInfo {
 pub enum Certificate {
     /// The unconstrained optimum is feasible: exact.
     Unconstrained,
-    /// A duality gap below the gap tolerance: the Lagrangian bound (M2) of the primal method
-    /// or the disc-multiplier dual of the fallback; the KKT conditions hold at the level of
-    /// that gap.
+    /// The primal method's Lagrangian bound (M2) below the gap tolerance and its reduced
+    /// gradient at the rounding level: optimal in objective and KKT-tight.
     DualGap,
+    /// The dual fallback's gap below the gap tolerance: the objective is certified, but where
+    /// the optimum rests on the small `lambda` the KKT residual can stay well above the
+    /// rounding level (a tiny objective is insensitive to those directions).
+    ObjectiveBound,
     /// The barrier fallback: objective within `nu / (t F)` (at most 1e-8 relative) of the
     /// optimum, but the point may be strictly inside active cones (KKT not tight).
     Barrier,

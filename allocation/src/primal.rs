@@ -17,6 +17,11 @@ use crate::linalg::{
 /// Variables up to which the Newton system lives on the stack in a fixed-size array (six
 /// free groups); larger vehicles use the heap buffers sized at construction.
 const KFIX: usize = 12;
+
+/// The reduced gradient a solved restricted problem leaves, relative to the gradient's
+/// largest component (the tests' KKT tolerance is 1e-6; Newton's last step takes it from
+/// about 1e-6 to the rounding level, so this costs at most one step).
+const KKT_REL: f64 = 1e-10;
 use crate::problem::{GroupSet, ReferenceProblem, SetKind};
 use alloc::vec;
 use alloc::vec::Vec;
@@ -142,8 +147,11 @@ pub(crate) struct Primal {
     pub(crate) y: Vec<f64>,
     /// Arc multipliers `mu_i` at the last point (0 off the arc).
     pub(crate) mu: Vec<f64>,
-    /// A group's multiplier had the wrong sign at the previous step.
-    wrong_sign: Vec<bool>,
+    /// Anti-cycling: a group released since the last accepted step, and a group that a
+    /// release sent straight back into its constraint (degenerate: its multiplier says leave,
+    /// the joint Newton step says stay), which is not released again in this call.
+    released: Vec<bool>,
+    pinned: Vec<bool>,
     y_try: Vec<f64>,
     grad: Vec<[f64; 2]>,
     /// Variables: group, and the 2-vector `J` column.
@@ -166,7 +174,8 @@ impl Primal {
             mode: vec![PMode::Free; n],
             y: vec![0.0; 2 * n],
             mu: vec![0.0; n],
-            wrong_sign: vec![false; n],
+            released: vec![false; n],
+            pinned: vec![false; n],
             y_try: vec![0.0; 2 * n],
             grad: vec![[0.0; 2]; n],
             var_group: vec![0; k],
@@ -219,12 +228,9 @@ impl Primal {
     }
 
     /// Releases the constraints whose multipliers are negative beyond tolerance (at a
-    /// solution of the restricted problem). Returns true when some mode changed.
-    /// With `eager`, a group is released only when its multiplier was of the wrong sign at
-    /// the previous step too (far from the solution the signs are not settled; a persisting
-    /// wrong sign on an arc slows Newton to a linear rate, so waiting for convergence costs
-    /// many steps).
-    fn release(&mut self, p: &ReferenceProblem, eager: bool) -> bool {
+    /// solution of the restricted problem), except on pinned groups. Returns true when some
+    /// mode changed.
+    fn release(&mut self, p: &ReferenceProblem) -> bool {
         let mut changed = false;
         for i in 0..p.group_count() {
             let set = p.set(i);
@@ -289,14 +295,10 @@ impl Primal {
                     }
                 },
             };
-            if new == self.mode[i] {
-                self.wrong_sign[i] = false;
-            } else if !eager || self.wrong_sign[i] {
+            if new != self.mode[i] && !self.pinned[i] {
                 self.mode[i] = new;
-                self.wrong_sign[i] = false;
+                self.released[i] = true;
                 changed = true;
-            } else {
-                self.wrong_sign[i] = true;
             }
         }
         changed
@@ -315,10 +317,12 @@ impl Primal {
         let n = p.group_count();
         for i in 0..n {
             self.mode[i] = classify(p.set(i), [self.y[2 * i], self.y[2 * i + 1]]);
-            self.wrong_sign[i] = false;
+            self.released[i] = false;
+            self.pinned[i] = false;
         }
         let (mut f, mut wr) = Self::objective(p, &self.y, w);
         let mut iterations = 0;
+        let mut stalled = false;
         loop {
             self.gradients(p, &wr);
             // Variables, their columns B = A J (and W B), and the reduced gradient.
@@ -406,13 +410,22 @@ impl Primal {
                     dec += self.rhs[v] * self.step[v];
                 }
             }
-            // Solved (the decrement, twice the restricted gap, below the tolerance, or at the
-            // rounding level of F): release or stop. Nearly solved (the multipliers' signs
-            // are settled): release early, since a wrong-sign arc slows Newton to a linear
-            // rate.
+            // Solved (the decrement, twice the restricted gap, below the tolerance and the
+            // reduced gradient below 1e-10 of the gradient's scale, so the KKT conditions hold
+            // tightly too; or the last step decreased F at its rounding level only):
+            // release or stop. Nearly solved (the multipliers' signs are settled): release
+            // early, since a wrong-sign arc slows Newton to a linear rate.
             let tol = tol_abs + tol_rel * f.abs();
-            let solved = k == 0 || dec <= 1e-2 * tol || dec <= 1e-14 * f.abs();
-            if (solved || dec <= 1e-4 * f.abs()) && self.release(p, false) {
+            let mut reduced = 0.0_f64;
+            for v in 0..k {
+                reduced = reduced.max(self.rhs[v].abs());
+            }
+            let scale = self.grad[..n]
+                .iter()
+                .fold(0.0_f64, |m, g| m.max(g[0].abs()).max(g[1].abs()));
+            let solved = k == 0 || (dec <= 1e-2 * tol && reduced <= KKT_REL * scale) || stalled;
+            stalled = false;
+            if (solved || dec <= 1e-4 * f.abs()) && self.release(p) {
                 if iterations >= max_it {
                     return (PrimalOutcome::Capped, iterations);
                 }
@@ -502,6 +515,9 @@ impl Primal {
             if alpha_max <= 0.0
                 && let Some((i, m)) = block
             {
+                if self.released[i] {
+                    self.pinned[i] = true;
+                }
                 (f, wr) = self.settle(p, w, i, m);
                 continue;
             }
@@ -528,17 +544,20 @@ impl Primal {
                 self.retract(p, alpha);
                 let (ft, wt) = Self::objective(p, &self.y_try, w);
                 if ft <= f - 1e-4 * alpha * dec {
+                    // A decrease at the rounding level of F: Newton has reached the floor.
+                    stalled = f - ft <= 16.0 * f64::EPSILON * f.abs();
                     core::mem::swap(&mut self.y, &mut self.y_try);
                     f = ft;
                     wr = wt;
                     accepted = true;
+                    self.released[..n].fill(false);
                     break;
                 }
                 alpha *= 0.5;
             }
             if !accepted {
                 // No decrease at all: the restricted problem is solved to rounding.
-                if !self.release(p, false) {
+                if !self.release(p) {
                     return (PrimalOutcome::Optimal, iterations);
                 }
                 continue;

@@ -26,6 +26,8 @@ use alloc::vec::Vec;
 use omav_model::Vehicle;
 use omav_model::math::sqrt;
 
+/// Primal steps that polish a point the dual fallback certified.
+const PRIMAL_POLISH: u32 = 4;
 /// Armijo sufficient-increase constant.
 const ARMIJO: f64 = 1e-4;
 /// A stall at the rounding level is accepted when the gap is below this share of `F`.
@@ -223,8 +225,8 @@ fn evaluate(
 
 impl Realtime {
     /// The most iterations one call can take (every phase capped): primal Newton steps,
-    /// dual Newton steps of the fallback, barrier steps and the polish, `4 n + 8 +
-    /// max_iterations + 2 * 60 + 10` for `n` groups. [`AllocationInfo::iterations`] never
+    /// dual Newton steps of the fallback, barrier steps and the polishes, `4 n + 8 +
+    /// max_iterations + 2 * 60 + 10 + 4` for `n` groups. [`AllocationInfo::iterations`] never
     /// exceeds it.
     #[must_use]
     pub fn iteration_cap(&self) -> u32 {
@@ -232,6 +234,7 @@ impl Realtime {
             + self.max_iterations
             + 2 * self.barrier_iterations
             + self.polish_iterations
+            + PRIMAL_POLISH
     }
 
     fn refresh(&mut self) {
@@ -641,7 +644,7 @@ impl Realtime {
         let (ok, it) = self.active_set(w, self.max_iterations);
         iterations += it;
         if ok {
-            return self.done(iterations);
+            return self.done(w, iterations);
         }
         // Fallback with a proven iteration bound: the barrier method, to a loose gap first.
         let (_, b_it) = self.barrier(w, self.barrier_tolerance_loose, false);
@@ -652,7 +655,7 @@ impl Realtime {
         let (ok, pol_it) = self.active_set(w, self.polish_iterations);
         iterations += pol_it;
         if ok {
-            return self.done(iterations);
+            return self.done(w, iterations);
         }
         // Rare: the polish did not certify; run the barrier to the tight gap and keep the
         // best feasible point of all phases: the primal method's, the polish's (projected
@@ -685,13 +688,31 @@ impl Realtime {
 
     /// A certified solution: `y_proj` becomes the answer, the modes and `mu` the next warm
     /// start.
-    fn done(&mut self, iterations: u32) -> (Status, u32, Certificate) {
+    fn done(&mut self, w: &Vec6, mut iterations: u32) -> (Status, u32, Certificate) {
         // The modes are consistent, so this moves a point by rounding only.
         self.y.copy_from_slice(&self.y_proj);
         self.problem.project_all(&mut self.y);
+        // The dual's gap bounds the objective; a few primal steps from its point tighten the
+        // KKT conditions to the primal's standard (reduced gradient at the rounding level),
+        // and the primal's bound (M2) then certifies the point returned.
+        self.primal.y.copy_from_slice(&self.y);
+        let (outcome, it) =
+            self.primal
+                .solve(&self.problem, w, PRIMAL_POLISH, self.tol_abs, self.tol_rel);
+        iterations += it;
+        let mut certificate = Certificate::ObjectiveBound;
+        if outcome == PrimalOutcome::Optimal {
+            let f = self.problem.objective_solver(&self.primal.y, w);
+            let f_dual = self.problem.objective_solver(&self.y, w);
+            let gap = self.primal.gap_bound(&self.problem, &self.g_blocks);
+            if gap <= self.tol_abs + self.tol_rel * f.abs() && f <= f_dual {
+                self.y.copy_from_slice(&self.primal.y);
+                certificate = Certificate::DualGap;
+            }
+        }
         self.y_prev.copy_from_slice(&self.y);
         self.have_prev = true;
-        (Status::Solved, iterations, Certificate::DualGap)
+        (Status::Solved, iterations, certificate)
     }
 
     /// Modes and disc multipliers from the barrier's point `yb` at parameter `t`: an edge

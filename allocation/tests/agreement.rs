@@ -13,7 +13,8 @@ use proptest::prelude::*;
 /// Relative objective gap `(f_rt - f_cl) / f_cl` allowed.
 const GAP: f64 = 1e-6;
 /// KKT tolerance: the relative residual of `ReferenceProblem::kkt_residual` (tangential
-/// part of `-grad F` over the gradient's scale), for solutions the dual Newton certifies.
+/// part of `-grad F` over the gradient's scale), for solutions the primal method certifies
+/// (`Certificate::DualGap`).
 const KKT: f64 = 1e-6;
 
 fn check_speeds(v: &Vehicle, speeds: &[f64]) {
@@ -68,13 +69,14 @@ fn compare(
         Certificate::Unconstrained | Certificate::DualGap => {
             assert!(
                 kkt <= KKT,
-                "KKT residual {kkt} for {w:?} ({:?})",
-                i1.certificate
+                "KKT residual {kkt} for {w:?} tilts {tilts:?} dt {} ({:?})",
+                rt.problem().dt_s(),
+                i1
             );
         }
-        // The barrier fallback stops strictly inside active cones: its certificate is the
-        // objective bound, checked against Clarabel by the callers.
-        Certificate::Barrier => {}
+        // The barrier fallback stops strictly inside active cones, and the dual fallback
+        // certifies the objective only: both are checked against Clarabel by the callers.
+        Certificate::Barrier | Certificate::ObjectiveBound => {}
         Certificate::None => panic!("realtime left {w:?} uncertified: {i1:?}"),
     }
     (f1, f2)
@@ -98,7 +100,11 @@ proptest! {
             prop_assert_eq!(info.status, Status::Solved);
             if s == Strategy::Realtime {
                 let kkt = a.problem().kkt_residual(&out.group_forces_n, &w);
-                prop_assert!(kkt <= KKT || info.certificate == Certificate::Barrier, "KKT {kkt}");
+                prop_assert!(
+                    kkt <= KKT
+                        || matches!(info.certificate, Certificate::Barrier | Certificate::ObjectiveBound),
+                    "KKT {kkt}"
+                );
             }
             // The solution's own wrench (idle thrust not added).
             let made = wrench_of(&v, &out.group_forces_n);

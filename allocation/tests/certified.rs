@@ -32,7 +32,10 @@ fn every_call_is_certified_within_the_cap() {
             assert!(
                 matches!(
                     info.certificate,
-                    Certificate::Unconstrained | Certificate::DualGap | Certificate::Barrier
+                    Certificate::Unconstrained
+                        | Certificate::DualGap
+                        | Certificate::ObjectiveBound
+                        | Certificate::Barrier
                 ),
                 "dt {dt} call {k}: {info:?}"
             );
@@ -48,7 +51,7 @@ fn every_call_is_certified_within_the_cap() {
         assert!(active > 1000, "dt {dt}: only {active} active calls");
     }
     // The cap is the documented sum for the default settings: 4 n + 8 primal steps, 10 dual
-    // steps, two barrier runs of 60 and a polish of 10.
+    // steps, two barrier runs of 60, a dual polish of 10 and a primal polish of 4.
     let rt = Realtime::new(&v, &AllocatorSettings::default()).unwrap();
-    assert_eq!(rt.iteration_cap(), 4 * 6 + 8 + 10 + 2 * 60 + 10);
+    assert_eq!(rt.iteration_cap(), 4 * 6 + 8 + 10 + 2 * 60 + 10 + 4);
 }
