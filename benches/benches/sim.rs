@@ -10,24 +10,8 @@ use criterion::{Criterion, criterion_group, criterion_main};
 use omav_sim::runner::{RunOptions, run};
 use omav_sim::scenario::Scenario;
 
-const BASE: &str = r#"
-name = "bench"
-duration_s = 10.0
-strategy = "realtime"
-[controller]
-preset = "contact-ndt"
-[start]
-position_m = [0.0, 0.0, 1.2]
-[[surfaces]]
-shape = { kind = "wall", point_m = [1.0, 0.0, 0.0], normal = [-1.0, 0.0, 0.0] }
-[task]
-kind = "waypoints"
-frame = "tool"
-points = [
-  { time_s = 2.0, position_m = [1.08, 0.0, 1.2] },
-  { time_s = 9.0, position_m = [1.08, 0.6, 1.2] },
-]
-"#;
+/// The scenario, shared with `sim/examples/bench_scenario.rs` (its callgrind twin).
+const BASE: &str = include_str!("../../sim/examples/bench-wall-slide.toml");
 
 fn closed_loop(c: &mut Criterion) {
     let plain = Scenario::from_toml_str(BASE, "bench").unwrap();

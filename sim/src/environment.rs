@@ -1,5 +1,9 @@
 //! The environment: surfaces the tool tip can touch and the ToF camera can see, with a penalty
-//! contact model and regularized Coulomb friction. Geometry queries use parry3d.
+//! contact model and regularized Coulomb friction. Geometry queries use parry3d, except the
+//! tool tip's distance from a wall, which is the plane's exact signed distance
+//! `s = n . (x - p)` (parry's half-space projection to rounding, and cheaper: the contact
+//! query runs at every RK4 stage); a box is skipped without a query when the tip is farther
+//! than its radius from the box's bounding sphere.
 //!
 //! # Contact model
 //! The tool tip is a sphere of radius `r` (the vehicle's `tool.tip_radius_m`). For each surface
@@ -165,7 +169,14 @@ pub struct SurfaceConfig {
 
 #[derive(Debug, Clone)]
 enum Geometry {
-    HalfSpace(HalfSpace, Pose),
+    /// A plane: parry's half-space (for ray casts) and, for the analytic signed distance, a
+    /// point of the plane and its unit outward normal, world frame.
+    HalfSpace {
+        shape: HalfSpace,
+        pose: Pose,
+        point: Vector3<f64>,
+        normal: Vector3<f64>,
+    },
     Cuboid(Cuboid, Pose),
     Mesh(Box<TriMesh>),
 }
@@ -176,6 +187,10 @@ pub struct Surface {
     /// Its description.
     pub config: SurfaceConfig,
     geometry: Geometry,
+    /// Centre and radius (m) of a sphere that holds the whole solid, for shapes whose
+    /// outside is free space (boxes): a tool tip farther from it than its own radius cannot
+    /// touch, and is rejected before the parry query.
+    bound: Option<(Vector3<f64>, f64)>,
 }
 
 /// The contact of the tool tip with one surface at one instant.
@@ -262,6 +277,12 @@ impl Environment {
     ) {
         out.clear();
         for (i, s) in self.surfaces.iter().enumerate() {
+            if let Some((c, r)) = &s.bound {
+                let reach = r + radius_m;
+                if (center_m - c).norm_squared() > reach * reach {
+                    continue;
+                }
+            }
             let Some((signed, point, normal)) = s.signed_distance(center_m) else {
                 continue;
             };
@@ -322,7 +343,9 @@ impl Environment {
         let mut max = max_m;
         for (i, s) in self.surfaces.iter().enumerate() {
             let hit = match &s.geometry {
-                Geometry::HalfSpace(h, p) => h.cast_ray_and_get_normal(p, &ray, max, true),
+                Geometry::HalfSpace {
+                    shape: h, pose: p, ..
+                } => h.cast_ray_and_get_normal(p, &ray, max, true),
                 Geometry::Cuboid(c, p) => c.cast_ray_and_get_normal(p, &ray, max, true),
                 Geometry::Mesh(m) => m.cast_local_ray_and_get_normal(&ray, max, true),
             };
@@ -349,15 +372,36 @@ impl Environment {
 impl Surface {
     /// Signed distance of `x` from the surface (positive in free space), the nearest surface
     /// point and the outward normal there. `None` for a non-finite point.
+    ///
+    /// A wall is evaluated analytically, `s = n . (x - p)`, nearest point `x - s n`, normal
+    /// `n` (equal to parry's half-space projection to rounding; a test checks it); the other
+    /// shapes go through parry3d.
     #[must_use]
     pub fn signed_distance(&self, x: &Vector3<f64>) -> Option<(f64, Vector3<f64>, Vector3<f64>)> {
         if !x.iter().all(|c| c.is_finite()) {
             return None;
         }
+        if let Geometry::HalfSpace { point, normal, .. } = &self.geometry {
+            let s = normal.dot(&(x - point));
+            return Some((s, x - normal * s, *normal));
+        }
+        self.signed_distance_parry(x)
+    }
+
+    /// [`Surface::signed_distance`] through parry3d's point projection for every shape (a
+    /// wall's half-space too: the reference of the analytic path).
+    fn signed_distance_parry(&self, x: &Vector3<f64>) -> Option<(f64, Vector3<f64>, Vector3<f64>)> {
+        if !x.iter().all(|c| c.is_finite()) {
+            return None;
+        }
         let pt = g(x);
         let (proj_point, inside, face_normal) = match &self.geometry {
-            Geometry::HalfSpace(h, p) => {
-                let pr = h.project_point(p, pt, true);
+            Geometry::HalfSpace {
+                shape: h, pose: p, ..
+            } => {
+                // Not solid: a centre behind the plane projects onto it (a solid projection
+                // would return the point itself and cap the penetration at the radius).
+                let pr = h.project_point(p, pt, false);
                 (n(pr.point), pr.is_inside, Some(n(p.rotation * h.normal)))
             }
             Geometry::Cuboid(c, p) => {
@@ -445,10 +489,12 @@ fn build_surface(i: usize, c: &SurfaceConfig, base: &Path) -> Result<Surface, En
             if !point_m.iter().all(|x| x.is_finite()) {
                 return Err(invalid(i, c, "shape.point_m", "must be finite"));
             }
-            Geometry::HalfSpace(
-                HalfSpace::new(g(&nrm)),
-                Pose::from_translation(GVec::new(point_m[0], point_m[1], point_m[2])),
-            )
+            Geometry::HalfSpace {
+                shape: HalfSpace::new(g(&nrm)),
+                pose: Pose::from_translation(GVec::new(point_m[0], point_m[1], point_m[2])),
+                point: Vector3::from(*point_m),
+                normal: nrm,
+            }
         }
         ShapeConfig::Box {
             center_m,
@@ -534,9 +580,18 @@ fn build_surface(i: usize, c: &SurfaceConfig, base: &Path) -> Result<Surface, En
             mesh(i, c, v, t)?
         }
     };
+    let bound = match (&c.shape, &geometry) {
+        (ShapeConfig::Box { half_extents_m, .. }, Geometry::Cuboid(_, p)) => Some((
+            Vector3::new(p.translation.x, p.translation.y, p.translation.z),
+            // A hair more than the half diagonal: rounding never rejects a touching tip.
+            Vector3::from(*half_extents_m).norm() * (1.0 + 1e-9) + 1e-9,
+        )),
+        _ => None,
+    };
     Ok(Surface {
         config: c.clone(),
         geometry,
+        bound,
     })
 }
 
@@ -734,6 +789,141 @@ mod tests {
             &mut out,
         );
         assert!(out.is_empty());
+    }
+
+    /// The analytic wall distance equals parry's half-space projection to rounding, for
+    /// random walls and random tool positions on both sides (and at the plane).
+    #[test]
+    fn analytic_wall_distance_matches_parry() {
+        let mut rng = crate::rng::Rng::new(42);
+        let mut worst: f64 = 0.0;
+        for _ in 0..200 {
+            let normal = [rng.normal(), rng.normal(), rng.normal()];
+            let point_m = [
+                rng.uniform_in(-5.0, 5.0),
+                rng.uniform_in(-5.0, 5.0),
+                rng.uniform_in(-5.0, 5.0),
+            ];
+            let env = Environment::new(
+                &[SurfaceConfig {
+                    name: "w".into(),
+                    shape: ShapeConfig::Wall { point_m, normal },
+                    contact: ContactParams::default(),
+                    force_sensor: false,
+                }],
+                Path::new("."),
+            )
+            .unwrap();
+            let s = &env.surfaces[0];
+            let nrm = Vector3::from(normal).normalize();
+            for k in 0..50 {
+                // Offsets from 1e-9 m to 2 m in front and behind, plus points on the plane.
+                let along = if k == 0 {
+                    0.0
+                } else {
+                    let mag = 10f64.powf(rng.uniform_in(-9.0, 0.3));
+                    if rng.chance(0.5) { mag } else { -mag }
+                };
+                let tangent = Vector3::new(rng.normal(), rng.normal(), rng.normal());
+                let tangent = tangent - nrm * tangent.dot(&nrm);
+                let x = Vector3::from(point_m) + tangent + nrm * along;
+                let (d, p, n) = s.signed_distance(&x).unwrap();
+                let (dr, pr, nr) = s.signed_distance_parry(&x).unwrap();
+                let scale = 1.0 + x.norm();
+                let err = [(d - dr).abs(), (p - pr).norm(), (n - nr).norm()];
+                // Parry's normal is the normalized difference of the point and its projection:
+                // its rounding grows as the point nears the plane (the analytic one is exact).
+                let normal_tol = 1e-12 + 1e-14 * scale / along.abs();
+                assert!(
+                    err[0] <= 1e-13 * scale && err[1] <= 1e-13 * scale && err[2] <= normal_tol,
+                    "wall {point_m:?} {normal:?} at {x:?}: analytic ({d}, {p:?}, {n:?}) vs \
+                     parry ({dr}, {pr:?}, {nr:?})"
+                );
+                worst = worst.max(err[0] / scale);
+            }
+        }
+        assert!(worst <= 1e-13, "worst distance error {worst}");
+        assert!(
+            env_nan_is_none(),
+            "a non-finite point has no distance on either path"
+        );
+    }
+
+    fn env_nan_is_none() -> bool {
+        let env = wall();
+        let x = Vector3::new(f64::NAN, 0.0, 0.0);
+        env.surfaces[0].signed_distance(&x).is_none()
+            && env.surfaces[0].signed_distance_parry(&x).is_none()
+    }
+
+    /// A tip pushed so deep that its centre lies behind the wall still feels `k delta`
+    /// (a solid half-space projection would cap the penetration at the radius).
+    #[test]
+    fn deep_wall_penetration_is_not_capped_at_the_radius() {
+        let env = wall();
+        let mut out = Vec::new();
+        // Centre 5 mm behind the plane x = 2 with a 10 mm tip: delta = 15 mm.
+        env.tip_contacts(
+            0.0,
+            &Vector3::new(2.005, 0.0, 0.0),
+            &Vector3::zeros(),
+            0.01,
+            &mut out,
+        );
+        assert_eq!(out.len(), 1);
+        assert!((out[0].penetration_m - 0.015).abs() < 1e-12);
+        assert!((out[0].normal_force_n - 5000.0 * 0.015).abs() < 1e-9);
+        assert!((out[0].point_m - Vector3::new(2.0, 0.0, 0.0)).norm() < 1e-12);
+    }
+
+    /// The bounding-sphere rejection in front of the box query never drops a contact: for
+    /// random rotated boxes and random tip positions (inside, near and far), `tip_contacts`
+    /// reports exactly the surfaces whose parry distance is below the tip radius.
+    #[test]
+    fn box_rejection_keeps_every_contact() {
+        let mut rng = crate::rng::Rng::new(7);
+        let mut touching = 0;
+        for _ in 0..100 {
+            let q = [rng.normal(), rng.normal(), rng.normal(), rng.normal()];
+            let half = [
+                rng.uniform_in(0.01, 1.0),
+                rng.uniform_in(0.01, 1.0),
+                rng.uniform_in(0.01, 1.0),
+            ];
+            let center = [rng.normal(), rng.normal(), rng.normal()];
+            let env = Environment::new(
+                &[SurfaceConfig {
+                    name: "b".into(),
+                    shape: ShapeConfig::Box {
+                        center_m: center,
+                        half_extents_m: half,
+                        orientation_xyzw: q,
+                    },
+                    contact: ContactParams::default(),
+                    force_sensor: false,
+                }],
+                Path::new("."),
+            )
+            .unwrap();
+            let reach = Vector3::from(half).norm();
+            let mut out = Vec::new();
+            for _ in 0..200 {
+                let radius = rng.uniform_in(0.001, 0.2);
+                let dir = Vector3::new(rng.normal(), rng.normal(), rng.normal()).normalize();
+                // Around the bounding sphere's surface, where rejection decides, and inside.
+                let x = Vector3::from(center) + dir * rng.uniform_in(0.0, 1.2) * (reach + radius);
+                env.tip_contacts(0.0, &x, &Vector3::zeros(), radius, &mut out);
+                let (d, _, _) = env.surfaces[0].signed_distance_parry(&x).unwrap();
+                let expected = usize::from(radius - d > 0.0);
+                assert_eq!(
+                    out.len(),
+                    expected,
+                    "box {center:?} {half:?} {q:?} tip {x:?} r {radius}"
+                );
+                touching += expected;
+            }
+        }
+        assert!(touching > 1000, "the test reaches contacts: {touching}");
     }
 
     #[test]

@@ -12,7 +12,8 @@
 //! - **Actuators** ([`actuators`]): first-order rotor lags with separate up and down time
 //!   constants (exact discretization), speed limits, rate-limited servo lags; the plant feels the
 //!   forward model of the actual speeds and tilts. Injectable faults.
-//! - **Contact** ([`environment`]): the tool tip sphere against parry3d shapes, normal force
+//! - **Contact** ([`environment`]): the tool tip sphere against the surfaces (walls by their
+//!   exact plane distance, boxes and meshes through parry3d), normal force
 //!   `max(0, k delta + c delta')` (it cannot pull), friction `-mu f_n tanh(|v_t|/v_s) v_t/|v_t|`;
 //!   sub-steps while in contact to the stable RK4 step
 //!   `min(0.5 / sqrt(k / m_eff), 2 m_eff / (c + mu f_n / v_s))`, `m_eff` the tool tip's effective

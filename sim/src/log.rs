@@ -20,6 +20,13 @@ impl Log {
         Self { names, columns }
     }
 
+    /// Reserves room for `rows` more rows in every column.
+    pub fn reserve(&mut self, rows: usize) {
+        for c in &mut self.columns {
+            c.reserve(rows);
+        }
+    }
+
     /// Column names.
     #[must_use]
     pub fn names(&self) -> &[String] {

@@ -34,14 +34,20 @@ fn mean_std(v: &[f64]) -> (f64, f64) {
     (mean, var.sqrt())
 }
 
-fn vec3(log: &Log, prefix: &str, suffix: &str, k: usize) -> Vector3<f64> {
-    let c = |a: &str| {
-        col(log, &format!("{prefix}{a}{suffix}"))
-            .get(k)
-            .copied()
-            .unwrap_or(f64::NAN)
-    };
-    Vector3::new(c("x"), c("y"), c("z"))
+/// Three log columns `{prefix}x{suffix}`, `..y..`, `..z..` looked up once, read as vectors.
+struct Xyz<'a>([&'a [f64]; 3]);
+
+impl<'a> Xyz<'a> {
+    fn new(log: &'a Log, prefix: &str, suffix: &str) -> Self {
+        let c = |a: &str| col(log, &format!("{prefix}{a}{suffix}"));
+        Self([c("x"), c("y"), c("z")])
+    }
+
+    /// Row `k` (NaN where a column is missing).
+    fn at(&self, k: usize) -> Vector3<f64> {
+        let v = |c: &[f64]| c.get(k).copied().unwrap_or(f64::NAN);
+        Vector3::new(v(self.0[0]), v(self.0[1]), v(self.0[2]))
+    }
 }
 
 /// The outward normal of the first wall or box face the scenario's first surface offers
@@ -75,8 +81,11 @@ pub fn kind_metrics(s: &Scenario, v: &Vehicle, log: &Log, m: &mut Map<String, Va
             .into(),
     );
     m.insert("contact_time_s".into(), contact_time.into());
+    let true_m = Xyz::new(log, "true_", "_m");
+    let sp_m = Xyz::new(log, "sp_", "_m");
+    let tip_m = Xyz::new(log, "tip_", "_m");
     let pos_err = (0..n)
-        .map(|k| (vec3(log, "true_", "_m", k) - vec3(log, "sp_", "_m", k)).norm())
+        .map(|k| (true_m.at(k) - sp_m.at(k)).norm())
         .fold(0.0, f64::max);
     m.insert("max_position_error_m".into(), pos_err.into());
     match s.kind {
@@ -86,15 +95,12 @@ pub fn kind_metrics(s: &Scenario, v: &Vehicle, log: &Log, m: &mut Map<String, Va
             let mut dev: f64 = 0.0;
             let mut yaw_dev: f64 = 0.0;
             let mut torque: f64 = 0.0;
-            for k in 0..n {
-                dev = dev.max((vec3(log, "true_", "_m", k) - p0).norm());
-                yaw_dev = yaw_dev.max(wrap(col(log, "true_yaw_rad")[k] - yaw0).abs());
-                let t = Vector3::new(
-                    col(log, "ext_tx_nm")[k],
-                    col(log, "ext_ty_nm")[k],
-                    col(log, "ext_tz_nm")[k],
-                );
-                torque = torque.max(t.norm());
+            let true_yaw = col(log, "true_yaw_rad");
+            let ext_t = Xyz::new(log, "ext_t", "_nm");
+            for (k, yaw) in true_yaw.iter().enumerate().take(n) {
+                dev = dev.max((true_m.at(k) - p0).norm());
+                yaw_dev = yaw_dev.max(wrap(yaw - yaw0).abs());
+                torque = torque.max(ext_t.at(k).norm());
             }
             m.insert("max_position_deviation_m".into(), dev.into());
             m.insert("max_yaw_deviation_rad".into(), yaw_dev.into());
@@ -112,14 +118,12 @@ pub fn kind_metrics(s: &Scenario, v: &Vehicle, log: &Log, m: &mut Map<String, Va
             let nrm = work_plane_normal(s).unwrap_or(-Vector3::x());
             let tip_b = v.tool_tip_body_m();
             let mut errs = Vec::new();
+            let [qw, qx, qy, qz] = ["sp_qw", "sp_qx", "sp_qy", "sp_qz"].map(|c| col(log, c));
             for &k in &contact_rows {
-                let tip = vec3(log, "tip_", "_m", k);
-                let sp = vec3(log, "sp_", "_m", k);
+                let tip = tip_m.at(k);
+                let sp = sp_m.at(k);
                 let q = nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
-                    col(log, "sp_qw")[k],
-                    col(log, "sp_qx")[k],
-                    col(log, "sp_qy")[k],
-                    col(log, "sp_qz")[k],
+                    qw[k], qx[k], qy[k], qz[k],
                 ));
                 let sp_tip = sp + q * tip_b;
                 let e = tip - sp_tip;
@@ -191,7 +195,7 @@ pub fn kind_metrics(s: &Scenario, v: &Vehicle, log: &Log, m: &mut Map<String, Va
                 let e = settled
                     .iter()
                     .map(|&k| {
-                        let d = vec3(log, "tip_", "_m", k) - target;
+                        let d = tip_m.at(k) - target;
                         (d - nrm * d.dot(&nrm)).norm()
                     })
                     .sum::<f64>()
@@ -210,12 +214,10 @@ pub fn kind_metrics(s: &Scenario, v: &Vehicle, log: &Log, m: &mut Map<String, Va
         }
         ScenarioKind::ForceEval => {
             let mut fe = [Vec::new(), Vec::new(), Vec::new()];
+            let (est_f, ext_f) = (Xyz::new(log, "est_f", "_n"), Xyz::new(log, "ext_f", "_n"));
             for k in 0..n {
-                for (a, axis) in ["x", "y", "z"].iter().enumerate() {
-                    fe[a].push(
-                        col(log, &format!("est_f{axis}_n"))[k]
-                            - col(log, &format!("ext_f{axis}_n"))[k],
-                    );
+                for (a, e) in fe.iter_mut().enumerate() {
+                    e.push(est_f.0[a][k] - ext_f.0[a][k]);
                 }
             }
             let f_rmse: Vec<f64> = fe.iter().map(|e| rms(e)).collect();
@@ -276,6 +278,7 @@ pub fn tof_servoing_metrics(log: &Log, dt: f64, m: &mut Map<String, Value>) {
     let phase = col(log, "planner_phase");
     let in_c = |k: usize| contact.get(k).is_some_and(|c| *c > 0.5);
     let is_slide = |k: usize| phase.get(k).is_some_and(|p| *p == PHASE_SLIDE);
+    let tip_m = Xyz::new(log, "tip_", "_m");
     let mut path = 0.0;
     let mut slide_path = 0.0;
     let mut slide_contact_s = 0.0;
@@ -284,7 +287,7 @@ pub fn tof_servoing_metrics(log: &Log, dt: f64, m: &mut Map<String, Value>) {
             slide_contact_s += dt;
         }
         if k > 0 && in_c(k) && in_c(k - 1) {
-            let step = (vec3(log, "tip_", "_m", k) - vec3(log, "tip_", "_m", k - 1)).norm();
+            let step = (tip_m.at(k) - tip_m.at(k - 1)).norm();
             path += step;
             if is_slide(k) && is_slide(k - 1) {
                 slide_path += step;
@@ -305,7 +308,8 @@ pub fn tof_servoing_metrics(log: &Log, dt: f64, m: &mut Map<String, Value>) {
             let k1 = (k0..n)
                 .find(|&k| phase.get(k).is_some_and(|p| *p == PHASE_LEAVE))
                 .unwrap_or(n);
-            let drift = (vec3(log, "est_", "_m", k0) - vec3(log, "true_", "_m", k0)).norm();
+            let drift =
+                (Xyz::new(log, "est_", "_m").at(k0) - Xyz::new(log, "true_", "_m").at(k0)).norm();
             m.insert("estimate_error_at_first_contact_m".into(), drift.into());
             (k0..k1).filter(|&k| !in_c(k)).count() as f64 * dt
         }

@@ -491,6 +491,7 @@ pub fn run(scenario: &Scenario, base_dir: &Path, opts: &RunOptions) -> Result<Ru
     let log_every = ((1.0 / scenario.log_rate_hz / physics_dt).round() as usize).max(1);
 
     let mut log = Log::new(LOG_COLUMNS.iter().map(|s| (*s).to_string()).collect());
+    log.reserve(steps / log_every + 1);
     let mut faults: Vec<_> = scenario.faults.clone();
     faults.sort_by(|a, b| a.time_s.total_cmp(&b.time_s));
     let mut next_fault = 0;

@@ -566,10 +566,11 @@ fn min_jerk(tau: f64) -> (f64, f64, f64) {
 /// in attitude, stopping at each waypoint.
 #[derive(Debug, Clone)]
 pub struct WaypointTrajectory {
-    frame: WaypointFrame,
     points: Vec<Waypoint>,
-    tip_body_m: Vector3<f64>,
     start: Setpoint,
+    /// Body pose of each waypoint, and the rotation vector from the previous pose (the
+    /// start for the first) to it: computed once, read at every control tick.
+    targets: Vec<(Vector3<f64>, Matrix3<f64>, Vector3<f64>)>,
 }
 
 impl WaypointTrajectory {
@@ -582,20 +583,30 @@ impl WaypointTrajectory {
         start_position_m: Vector3<f64>,
         start_attitude: Matrix3<f64>,
     ) -> Self {
+        let start = Setpoint::hold(start_position_m, start_attitude);
+        let body_point = |w: &Waypoint| {
+            let r = rotation_rpy(&w.rpy_rad);
+            let p = Vector3::from(w.position_m);
+            match frame {
+                WaypointFrame::Body => (p, r),
+                WaypointFrame::Tool => (p - r * tip_body_m, r),
+            }
+        };
+        let mut prev = start.attitude;
+        let targets = points
+            .iter()
+            .map(|w| {
+                let (p, r) = body_point(w);
+                // Rotation along the geodesic in the start frame of the segment.
+                let rel = omav_model::so3::log_so3(&(prev.transpose() * r));
+                prev = r;
+                (p, r, rel)
+            })
+            .collect();
         Self {
-            frame,
             points,
-            tip_body_m,
-            start: Setpoint::hold(start_position_m, start_attitude),
-        }
-    }
-
-    fn body_point(&self, w: &Waypoint) -> (Vector3<f64>, Matrix3<f64>) {
-        let r = rotation_rpy(&w.rpy_rad);
-        let p = Vector3::from(w.position_m);
-        match self.frame {
-            WaypointFrame::Body => (p, r),
-            WaypointFrame::Tool => (p - r * self.tip_body_m, r),
+            start,
+            targets,
         }
     }
 
@@ -609,16 +620,14 @@ impl WaypointTrajectory {
         // Segment k goes from waypoint k-1 (or the start pose) to waypoint k.
         let mut prev_t = 0.0;
         let mut prev = (self.start.position_m, self.start.attitude);
-        for (k, w) in self.points.iter().enumerate() {
-            let target = self.body_point(w);
+        for (k, (w, &(tp, tr, rel))) in self.points.iter().zip(&self.targets).enumerate() {
+            let target = (tp, tr);
             if t < w.time_s {
                 let dur = w.time_s - prev_t;
                 let tau = ((t - prev_t) / dur).clamp(0.0, 1.0);
                 let (s, ds, dds) = min_jerk(tau);
                 let (ds, dds) = (ds / dur, dds / (dur * dur));
                 let dp = target.0 - prev.0;
-                // Rotation along the geodesic in the start frame of the segment.
-                let rel = omav_model::so3::log_so3(&(prev.1.transpose() * target.1));
                 let r = prev.1 * omav_model::so3::exp_so3(&(rel * s));
                 return Reference {
                     setpoint: Setpoint {
@@ -640,7 +649,7 @@ impl WaypointTrajectory {
             if w.measure
                 && let Some(next) = self.points.get(k + 1)
                 && t < next.time_s
-                && self.body_point(next).0 == target.0
+                && self.targets[k + 1].0 == target.0
             {
                 return still(target.0, target.1, Some(k));
             }

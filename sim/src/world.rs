@@ -161,6 +161,15 @@ impl World {
             1
         };
         let h = dt / n as f64;
+        // The first RK4 stage of the first sub-step is evaluated at the state and time the
+        // contacts above belong to: their force is reused instead of queried again.
+        let mut start_contact = Some(
+            self.contacts
+                .iter()
+                .map(ContactSample::force_on_tool_n)
+                .sum(),
+        );
+        let no_surfaces = self.environment.surfaces.is_empty();
         for k in 0..n {
             let t = self.time_s + k as f64 * h;
             let rope = self.disturbances.rope_force_n(t + 0.5 * h);
@@ -168,11 +177,16 @@ impl World {
             let scratch = &mut self.scratch;
             self.state = self.plant.step(&self.state, h, |s| {
                 let r = s.rotation();
-                let tip = s.point_world(&tip_b);
-                let tip_v = s.point_velocity_world(&tip_b);
-                env.tip_contacts(t, &tip, &tip_v, radius, scratch);
-                let contact: Vector3<f64> =
-                    scratch.iter().map(ContactSample::force_on_tool_n).sum();
+                let contact: Vector3<f64> = if let Some(f) = start_contact.take() {
+                    f
+                } else if no_surfaces {
+                    Vector3::zeros()
+                } else {
+                    let tip = s.point_world(&tip_b);
+                    let tip_v = s.point_velocity_world(&tip_b);
+                    env.tip_contacts(t, &tip, &tip_v, radius, scratch);
+                    scratch.iter().map(ContactSample::force_on_tool_n).sum()
+                };
                 let at_tip = contact + rope;
                 AppliedWrench {
                     force_world_n: r * act.force + wind + at_tip,
