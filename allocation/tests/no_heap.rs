@@ -2,44 +2,18 @@
 //! makes no heap allocation for `pinv` and `realtime`, on the fast path and the exact path,
 //! with and without the rate limit.
 //!
-//! The counting allocator needs `unsafe impl GlobalAlloc` (there is no safe way to replace the
-//! global allocator); it only forwards to the system allocator and counts, and lives in this
-//! test alone.
-#![allow(unsafe_code)]
+//! The counting allocator (`omav-test-support`) sees every thread: this binary has one test.
 
 mod common;
-
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
 
 use common::*;
 use omav_allocation::{Allocator, Strategy};
 use omav_model::Vehicle;
 
-struct Counting;
-
-static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
-
-// SAFETY: forwards every call unchanged to `System`, which upholds the contract.
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
-        // SAFETY: same layout, forwarded.
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        // SAFETY: the pointer came from `System.alloc` with this layout.
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
-        // SAFETY: forwarded unchanged.
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
+use omav_test_support::{CountingAllocator, allocations};
 
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static GLOBAL: CountingAllocator = CountingAllocator;
 
 #[test]
 fn allocate_never_touches_the_heap() {
@@ -63,7 +37,7 @@ fn allocate_never_touches_the_heap() {
             let mut a = build(&v, s, dt);
             let mut out = a.new_output();
             let mut active = 0;
-            let before = ALLOCATIONS.load(Ordering::SeqCst);
+            let before = allocations();
             for (k, w) in wrenches.iter().enumerate() {
                 if k == 200 {
                     a.set_group_failed(3, true).unwrap();
@@ -73,7 +47,7 @@ fn allocate_never_touches_the_heap() {
                 active += usize::from(info.active);
             }
             let bad = a.allocate(&[f64::NAN; 6], &mut out);
-            let after = ALLOCATIONS.load(Ordering::SeqCst);
+            let after = allocations();
             assert_eq!(
                 after - before,
                 0,

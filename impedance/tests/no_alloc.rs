@@ -3,42 +3,14 @@
 //! set point, estimate, time step). One test in this binary, so no other test allocates
 //! concurrently.
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
-
 use omav_impedance::{BodyState, ImpedanceConfig, ImpedanceController, Setpoint, WrenchEstimator};
 use omav_model::nalgebra::{Matrix3, Vector3};
 use omav_model::so3::exp_so3;
 use omav_model::{Vehicle, Wrench};
-
-struct Counting;
-
-static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
-
-// The crate's only `unsafe`, test-only: `GlobalAlloc` is an unsafe trait. The impl forwards
-// every call unchanged to `System` and only counts.
-#[allow(unsafe_code)]
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
-        // SAFETY: forwarded unchanged to the system allocator.
-        unsafe { System.alloc(layout) }
-    }
-
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        // SAFETY: forwarded unchanged to the system allocator.
-        unsafe { System.dealloc(ptr, layout) }
-    }
-
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
-        // SAFETY: forwarded unchanged to the system allocator.
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
+use omav_test_support::{CountingAllocator, allocations};
 
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static GLOBAL: CountingAllocator = CountingAllocator;
 
 #[test]
 fn estimator_and_controller_steps_allocate_nothing() {
@@ -50,7 +22,7 @@ fn estimator_and_controller_steps_allocate_nothing() {
     let sp = Setpoint::hold(Vector3::new(0.0, 0.0, 1.0), Matrix3::identity());
     let mut tau_a = ctrl.last_wrench();
 
-    let before = ALLOCATIONS.load(Ordering::SeqCst);
+    let before = allocations();
     let mut sum = 0.0;
     for k in 0..2000 {
         let t = f64::from(k) * 0.004;
@@ -81,7 +53,7 @@ fn estimator_and_controller_steps_allocate_nothing() {
         tau_a = out.wrench;
         sum += tau_a.force.z;
     }
-    let after = ALLOCATIONS.load(Ordering::SeqCst);
+    let after = allocations();
     assert!(sum.is_finite());
     assert_eq!(
         after - before,

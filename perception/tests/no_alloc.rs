@@ -1,46 +1,14 @@
 //! After warm-up, a fit (plain or robust, full scan or organized fast path) and a filter
 //! update make no heap allocation: a counting global allocator proves it.
-// The only unsafe code in the crate's tests: a global allocator must implement the unsafe
-// `GlobalAlloc` trait. It forwards to the system allocator and counts.
-#![allow(unsafe_code)]
-
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
 use omav_perception::synthetic::{PlaneScene, plane_frame};
 use omav_perception::{
     Axis, FilterConfig, Method, PinholeIntrinsics, PlaneFitConfig, PlaneFitter, SurfaceFilter,
 };
-
-struct Counting;
-
-static COUNTING: AtomicBool = AtomicBool::new(false);
-static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
-
-// SAFETY: every call forwards to `System` with the caller's arguments unchanged.
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        if COUNTING.load(Ordering::Relaxed) {
-            ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
-        }
-        // SAFETY: as above.
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        // SAFETY: as above.
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        if COUNTING.load(Ordering::Relaxed) {
-            ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
-        }
-        // SAFETY: as above.
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
+use omav_test_support::{CountingAllocator, count_allocations};
 
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static GLOBAL: CountingAllocator = CountingAllocator;
 
 #[test]
 fn fits_and_filter_updates_do_not_allocate_after_warm_up() {
@@ -85,14 +53,9 @@ fn fits_and_filter_updates_do_not_allocate_after_warm_up() {
         n
     };
     let warm = run(0.0);
-    COUNTING.store(true, Ordering::SeqCst);
-    let hot = run(10.0);
-    COUNTING.store(false, Ordering::SeqCst);
+    let mut hot = 0;
+    let allocations = count_allocations(|| hot = run(10.0));
     assert_eq!(warm, hot);
     assert!(hot > 0);
-    assert_eq!(
-        ALLOCATIONS.load(Ordering::SeqCst),
-        0,
-        "heap allocations after warm-up"
-    );
+    assert_eq!(allocations, 0, "heap allocations after warm-up");
 }

@@ -2,9 +2,7 @@
 //! over a whole mission (approach, align, contact, slide, leave, hold; a coverage run; the
 //! aborts), once the planner is built.
 //!
-//! The counting allocator needs `unsafe impl GlobalAlloc` (there is no safe way to replace the
-//! global allocator): the crate's only `unsafe`, test-only, forwarding to `System`.
-#![allow(unsafe_code)]
+//! The counting allocator (`omav-test-support`) sees every thread: this binary has one test.
 
 mod common;
 
@@ -13,44 +11,10 @@ use nalgebra::Vector3;
 use omav_planner::{
     Command, CoverageConfig, CoverageMode, CoveragePlan, Phase, PlannerConfig, VehicleState,
 };
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
-
-struct Counting;
-static COUNT: AtomicUsize = AtomicUsize::new(0);
-static ON: AtomicBool = AtomicBool::new(false);
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
-        if ON.load(Ordering::Relaxed) {
-            COUNT.fetch_add(1, Ordering::Relaxed);
-        }
-        // SAFETY: forwarding to the system allocator with the caller's layout.
-        unsafe { System.alloc(l) }
-    }
-    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
-        // SAFETY: forwarding to the system allocator.
-        unsafe { System.dealloc(p, l) }
-    }
-    unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
-        if ON.load(Ordering::Relaxed) {
-            COUNT.fetch_add(1, Ordering::Relaxed);
-        }
-        // SAFETY: forwarding to the system allocator.
-        unsafe { System.realloc(p, l, n) }
-    }
-}
+use omav_test_support::{CountingAllocator, count_allocations as counted};
 
 #[global_allocator]
-static A: Counting = Counting;
-
-fn counted(f: impl FnOnce()) -> usize {
-    COUNT.store(0, Ordering::SeqCst);
-    ON.store(true, Ordering::SeqCst);
-    f();
-    ON.store(false, Ordering::SeqCst);
-    COUNT.load(Ordering::SeqCst)
-}
+static GLOBAL: CountingAllocator = CountingAllocator;
 
 #[test]
 fn updates_do_not_allocate() {
