@@ -4,26 +4,38 @@
 
 mod common;
 
-use common::{Lcg, random_wrench};
+use common::{Lcg, random_wrench, vehicle};
 use omav_allocation::{Allocator, AllocatorSettings, Certificate, Realtime, Status};
 use omav_model::Vehicle;
 
 #[test]
 fn every_call_is_certified_within_the_cap() {
-    let v = Vehicle::bodie2019();
+    check(&Vehicle::bodie2019(), 3000, 1000);
+}
+
+/// The other geometries: rays (no servos), wedges (a narrow tilt range), eight groups (a
+/// Newton system larger than the fixed-size kernel).
+#[test]
+fn other_vehicles_are_certified_within_the_cap() {
+    for name in ["hexa_fixed_tilt", "quad_tilt_arms", "octo_tilt_rotor"] {
+        check(&vehicle(name), 1000, 200);
+    }
+}
+
+fn check(v: &Vehicle, calls: usize, min_active: usize) {
     let mut rng = Lcg(0x5eed);
     for dt in [0.0, v.control_period_s()] {
         let settings = AllocatorSettings {
             dt_s: dt,
             ..AllocatorSettings::default()
         };
-        let mut rt = Realtime::new(&v, &settings).unwrap();
+        let mut rt = Realtime::new(v, &settings).unwrap();
         let cap = rt.iteration_cap();
         let mut out = rt.new_output();
         let mut active = 0;
-        for k in 0..3000 {
+        for k in 0..calls {
             let s = [30.0, 150.0][k % 2];
-            let w = random_wrench(&v, s, &mut rng);
+            let w = random_wrench(v, s, &mut rng);
             let info = rt.allocate(&w, &mut out);
             assert!(
                 matches!(info.status, Status::Solved | Status::Saturated),
@@ -48,10 +60,14 @@ fn every_call_is_certified_within_the_cap() {
             active += usize::from(info.active);
         }
         // The sequence exercises the solver, not only the fast path.
-        assert!(active > 1000, "dt {dt}: only {active} active calls");
+        assert!(active > min_active, "dt {dt}: only {active} active calls");
     }
-    // The cap is the documented sum for the default settings: 4 n + 8 primal steps, 10 dual
-    // steps, two barrier runs of 60, a dual polish of 10 and a primal polish of 4.
-    let rt = Realtime::new(&v, &AllocatorSettings::default()).unwrap();
+}
+
+#[test]
+fn the_cap_is_the_documented_sum() {
+    // 4 n + 8 primal steps, 10 dual steps, two barrier runs of 60, a dual polish of 10 and a
+    // primal polish of 4.
+    let rt = Realtime::new(&Vehicle::bodie2019(), &AllocatorSettings::default()).unwrap();
     assert_eq!(rt.iteration_cap(), 4 * 6 + 8 + 10 + 2 * 60 + 10 + 4);
 }
