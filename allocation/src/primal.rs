@@ -126,7 +126,18 @@ pub(crate) fn classify(set: &GroupSet, y: [f64; 2]) -> PMode {
                 return PMode::Apex;
             }
             let on_hi = dot(y, set.n_hi) >= -tol;
-            let on_lo = dot(y, set.n_lo) >= -tol && !half_plane(set);
+            if half_plane(set) {
+                // One line: the end a corner lies at is the sign of t along d_hi.
+                return match (on_hi, on_arc) {
+                    (false, false) => PMode::Free,
+                    (false, true) => PMode::Arc,
+                    (true, false) => PMode::Line { hi: true },
+                    (true, true) => PMode::Corner {
+                        hi: dot(y, set.d_hi) >= 0.0,
+                    },
+                };
+            }
+            let on_lo = dot(y, set.n_lo) >= -tol;
             match (on_arc, on_hi, on_lo) {
                 (_, true, true) => PMode::Apex,
                 (true, true, false) => PMode::Corner { hi: true },

@@ -1,11 +1,12 @@
 //! `realtime` certifies every call and stays within its iteration cap: seeded random
 //! wrenches from moderate to far outside the attainable set, without and with the tilt-rate
-//! limit, each checked against the cap and the certificate (no `MaxIterations`).
+//! limit, each checked against the cap, the certificate (no `MaxIterations`) and Clarabel's
+//! objective on the same problem (never worse by more than 1e-6 relative).
 
 mod common;
 
 use common::{Lcg, random_wrench, vehicle};
-use omav_allocation::{Allocator, AllocatorSettings, Certificate, Realtime, Status};
+use omav_allocation::{Allocator, AllocatorSettings, Certificate, Realtime, Status, Strategy};
 use omav_model::Vehicle;
 
 #[test]
@@ -30,13 +31,29 @@ fn check(v: &Vehicle, calls: usize, min_active: usize) {
             ..AllocatorSettings::default()
         };
         let mut rt = Realtime::new(v, &settings).unwrap();
+        let mut reference = Strategy::Clarabel
+            .available()
+            .then(|| Strategy::Clarabel.build(v, &settings).unwrap());
         let cap = rt.iteration_cap();
         let mut out = rt.new_output();
         let mut active = 0;
         for k in 0..calls {
             let s = [30.0, 150.0][k % 2];
             let w = random_wrench(v, s, &mut rng);
+            let tilts = rt.problem().tilts_rad().to_vec();
             let info = rt.allocate(&w, &mut out);
+            // Every fifth call against Clarabel from the same previous tilts.
+            if let Some(cl) = reference.as_mut().filter(|_| k % 5 == 0) {
+                cl.reset(&tilts).unwrap();
+                let mut o = cl.new_output();
+                cl.allocate(&w, &mut o);
+                let f = rt.problem().objective(&out.group_forces_n, &w);
+                let f_ref = cl.problem().objective(&o.group_forces_n, &w);
+                assert!(
+                    (f - f_ref) / f_ref <= 1e-6,
+                    "dt {dt} call {k}: {f} vs Clarabel {f_ref} for {w:?} ({info:?})"
+                );
+            }
             assert!(
                 matches!(info.status, Status::Solved | Status::Saturated),
                 "dt {dt} call {k}: {info:?}"
