@@ -158,6 +158,8 @@ pub(crate) struct Primal {
     pub(crate) y: Vec<f64>,
     /// Arc multipliers `mu_i` at the last point (0 off the arc).
     pub(crate) mu: Vec<f64>,
+    /// The arc multipliers the certificate reads from the point (see `gap_bound`).
+    cert_mu: Vec<f64>,
     /// Anti-cycling: a group released since the last accepted step, and a group that a
     /// release sent straight back into its constraint (degenerate: its multiplier says leave,
     /// the joint Newton step says stay), which is not released again in this call.
@@ -185,6 +187,7 @@ impl Primal {
             mode: vec![PMode::Free; n],
             y: vec![0.0; 2 * n],
             mu: vec![0.0; n],
+            cert_mu: vec![0.0; n],
             released: vec![false; n],
             pinned: vec![false; n],
             y_try: vec![0.0; 2 * n],
@@ -592,6 +595,14 @@ impl Primal {
             let g = self.grad[i];
             let y = [self.y[2 * i], self.y[2 * i + 1]];
             let r = set.r;
+            // The certificate reads the point alone: the constraints active there (not the
+            // solver's modes), and the arc multiplier they imply.
+            let mode = classify(set, y);
+            let mu = match mode {
+                PMode::Arc | PMode::Corner { .. } if r > 0.0 => (-dot(y, g) / (r * r)).max(0.0),
+                _ => 0.0,
+            };
+            self.cert_mu[i] = mu;
             // The part of g along a, and along b only where its multiplier would be < 0.
             let part = |a: [f64; 2], b: [f64; 2], b_absorbed_if_nonpositive: bool| {
                 let ga = dot(g, a);
@@ -603,7 +614,7 @@ impl Primal {
                 };
                 [ga * a[0] + vb * b[0], ga * a[1] + vb * b[1]]
             };
-            let v = match self.mode[i] {
+            let v = match mode {
                 PMode::Free => g,
                 PMode::Arc => {
                     // mu = -g.e / r >= 0 absorbs the radial part when g.e <= 0.
@@ -653,11 +664,10 @@ impl Primal {
                 },
             };
             self.dy[i] = v;
-            let mu = self.mu[i].max(0.0);
-            if matches!(self.mode[i], PMode::Arc | PMode::Corner { .. }) {
+            if matches!(mode, PMode::Arc | PMode::Corner { .. }) {
                 rounding += 0.5 * mu * (dot(y, y) - r * r).abs();
             }
-            if let PMode::Line { hi } | PMode::Corner { hi } = self.mode[i] {
+            if let PMode::Line { hi } | PMode::Corner { hi } = mode {
                 let (_, n) = edge_of(set, hi);
                 rounding += (dot(g, n) * dot(n, y)).abs();
             }
@@ -681,7 +691,7 @@ impl Primal {
         let mut first = 0.0;
         let mut av = [0.0; 6];
         for i in 0..p.group_count() {
-            let l = p.lambda + self.mu[i].max(0.0);
+            let l = p.lambda + self.cert_mu[i];
             s.add_scaled(&g_blocks[i], 1.0 / l);
             let v = self.dy[i];
             first += dot(v, v) / l;

@@ -1019,10 +1019,14 @@ impl ReferenceProblem {
                     lo = lo.max(prev - h);
                     hi = hi.min(prev + h);
                 }
+                // Past a range end by a turn's worth: the same direction a turn back (only
+                // when that lies in the range; a rounding excess at an end must not send the
+                // tilt to the far end of the window, measured: it left the direction and the
+                // tilt one rate step apart).
                 if g.tilt == TiltKind::Limited {
-                    if tilt > g.tilt_max {
+                    if tilt > g.tilt_max && tilt - TAU >= g.tilt_min {
                         tilt -= TAU;
-                    } else if tilt < g.tilt_min {
+                    } else if tilt < g.tilt_min && tilt + TAU <= g.tilt_max {
                         tilt += TAU;
                     }
                 }

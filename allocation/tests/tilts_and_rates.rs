@@ -93,3 +93,61 @@ fn zero_force_keeps_the_previous_tilt() {
         }
     }
 }
+
+/// The reported tilt points the way the group's force does, every step, for every strategy:
+/// on the quadrotor whose servos stop at +-1 rad, a trajectory that drives the tilts into the
+/// end stops at the rate limit (the tilt once jumped to the far end of its rate window when
+/// rounding put it a hair past the stop, leaving tilt and force a rate step apart).
+#[test]
+fn tilt_follows_the_force_at_the_end_stops() {
+    let v = vehicle("quad_tilt_arms");
+    let dt = v.control_period_s();
+    let mg = v.weight_n();
+    for s in strategies() {
+        let mut a = build(&v, s, dt);
+        let mut out = a.new_output();
+        let mut at_stop = 0;
+        for k in 0..5000 {
+            let t = k as f64 * dt;
+            // A lateral push of 20 N from 12 s on: the tilts run into their stops.
+            let push = if t > 12.0 { 20.0 } else { 0.0 };
+            let w = [
+                4.0 * (0.5 * t).sin() + push,
+                3.0 * (0.31 * t).cos(),
+                mg + 3.0 * (0.7 * t).sin(),
+                0.4 * (1.1 * t).sin(),
+                0.3 * (0.9 * t).cos(),
+                0.2 * (0.4 * t).sin(),
+            ];
+            a.allocate(&w, &mut out);
+            for (i, arm) in v.arms.iter().enumerate() {
+                let x = [out.group_forces_n[2 * i], out.group_forces_n[2 * i + 1]];
+                if (out.tilt_angles_rad[i] - arm.tilt_max_rad).abs() < 1e-9
+                    || (out.tilt_angles_rad[i] - arm.tilt_min_rad).abs() < 1e-9
+                {
+                    at_stop += 1;
+                }
+                let f = x[0].hypot(x[1]);
+                let tilt = out.tilt_angles_rad[i];
+                assert!(
+                    tilt >= arm.tilt_min_rad - 1e-12 && tilt <= arm.tilt_max_rad + 1e-12,
+                    "{} step {k}: group {i} tilt {tilt} outside its range",
+                    s.name()
+                );
+                if f > 1e-3 {
+                    let off = (tilt.sin() - x[0] / f).hypot(tilt.cos() - x[1] / f);
+                    assert!(
+                        off <= 1e-6,
+                        "{} step {k}: group {i} tilt {tilt} is {off} off its force {x:?}",
+                        s.name()
+                    );
+                }
+            }
+        }
+        assert!(
+            at_stop > 500,
+            "{}: the stops were reached {at_stop} times",
+            s.name()
+        );
+    }
+}
