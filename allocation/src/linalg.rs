@@ -168,14 +168,14 @@ pub fn cholesky_solve_in_place(l: &[f64], m: usize, b: &mut [f64]) {
     }
 }
 
-/// In-place Cholesky factorization of the leading `m x m` block (`m <= N`) of a fixed-size
-/// symmetric matrix (lower triangle read and written). The fixed size lets the compiler drop
-/// the bounds checks that dominate the slice version at these sizes (measured: 3x fewer
-/// instructions for `m = 6`). Returns false when a pivot is not positive or not finite.
+/// In-place Cholesky factorization of a fixed-size symmetric matrix (lower triangle read and
+/// written); pad a smaller system with the identity. The compile-time size lets the compiler
+/// unroll the loops and drop the bounds checks that dominate a run-time size at these
+/// dimensions (measured: a 6- or 7-variable system with run-time bounds cost about 1,500
+/// instructions to factor). Returns false when a pivot is not positive or not finite.
 #[must_use]
-pub fn cholesky_fixed<const N: usize>(a: &mut [[f64; N]; N], m: usize) -> bool {
-    let m = m.min(N);
-    for j in 0..m {
+pub fn cholesky_padded<const N: usize>(a: &mut [[f64; N]; N]) -> bool {
+    for j in 0..N {
         let mut d = a[j][j];
         for k in 0..j {
             d -= a[j][k] * a[j][k];
@@ -186,7 +186,7 @@ pub fn cholesky_fixed<const N: usize>(a: &mut [[f64; N]; N], m: usize) -> bool {
         let ljj = sqrt(d);
         a[j][j] = ljj;
         let inv = 1.0 / ljj;
-        for i in j + 1..m {
+        for i in j + 1..N {
             let mut s = a[i][j];
             for k in 0..j {
                 s -= a[i][k] * a[j][k];
@@ -197,19 +197,18 @@ pub fn cholesky_fixed<const N: usize>(a: &mut [[f64; N]; N], m: usize) -> bool {
     true
 }
 
-/// Solves `L L^T x = b` in place with the factor of [`cholesky_fixed`].
-pub fn cholesky_fixed_solve<const N: usize>(l: &[[f64; N]; N], m: usize, b: &mut [f64; N]) {
-    let m = m.min(N);
-    for i in 0..m {
+/// Solves `L L^T x = b` in place with the factor of [`cholesky_padded`].
+pub fn cholesky_padded_solve<const N: usize>(l: &[[f64; N]; N], b: &mut [f64; N]) {
+    for i in 0..N {
         let mut s = b[i];
         for k in 0..i {
             s -= l[i][k] * b[k];
         }
         b[i] = s / l[i][i];
     }
-    for i in (0..m).rev() {
+    for i in (0..N).rev() {
         let mut s = b[i];
-        for k in i + 1..m {
+        for k in i + 1..N {
             s -= l[k][i] * b[k];
         }
         b[i] = s / l[i][i];
@@ -281,20 +280,25 @@ mod tests {
         }
         let mut bad = [1.0, 2.0, 2.0, 1.0];
         assert!(!cholesky_in_place(&mut bad, 2));
-        // The fixed-size version on the leading 6 x 6 block of a 12 x 12 array.
-        let mut f = [[0.0; 12]; 12];
-        for i in 0..6 {
+        // The fixed-size version on a 6 x 6 system padded to 8 x 8 with the identity.
+        let mut f = [[0.0; 8]; 8];
+        for i in 0..8 {
             for j in 0..=i {
-                f[i][j] = s.m[i][j];
+                f[i][j] = if i < 6 {
+                    s.m[i][j]
+                } else {
+                    f64::from(u8::from(i == j))
+                };
             }
         }
-        assert!(cholesky_fixed(&mut f, 6));
-        let mut xf = [0.0; 12];
+        assert!(cholesky_padded(&mut f));
+        let mut xf = [0.0; 8];
         xf[..6].copy_from_slice(&b);
-        cholesky_fixed_solve(&f, 6, &mut xf);
+        cholesky_padded_solve(&f, &mut xf);
         for i in 0..6 {
             assert!((xf[i] - x6[i]).abs() < 1e-12 * (1.0 + x6[i].abs()), "{i}");
         }
+        assert_eq!(&xf[6..], &[0.0, 0.0]);
     }
 
     #[test]

@@ -11,7 +11,7 @@
 //! enters the Hessian exactly through it (Riemannian Newton on the arcs).
 
 use crate::linalg::{
-    Mat6, Vec6, cholesky_fixed, cholesky_fixed_solve, cholesky_in_place, cholesky_solve_in_place,
+    Mat6, Vec6, cholesky_in_place, cholesky_padded, cholesky_padded_solve, cholesky_solve_in_place,
 };
 
 /// Variables up to which the Newton system lives on the stack in a fixed-size array (six
@@ -376,25 +376,26 @@ impl Primal {
                     self.wbcol[v] = wb;
                     self.rhs[v] = -dot(d, self.grad[i]);
                 }
-                if k <= KFIX {
-                    let mut m = [[0.0; KFIX]; KFIX];
-                    self.assemble(p, k, |a, b, h| m[a][b] = h);
-                    for a in 0..k {
-                        m[a][a] += self.arc_curvature(a, false);
+                // One compiled size per variable count: fixed bounds, no padding work.
+                let solved = match k {
+                    1 => self.newton_fixed::<1>(p, k),
+                    2 => self.newton_fixed::<2>(p, k),
+                    3 => self.newton_fixed::<3>(p, k),
+                    4 => self.newton_fixed::<4>(p, k),
+                    5 => self.newton_fixed::<5>(p, k),
+                    6 => self.newton_fixed::<6>(p, k),
+                    7 => self.newton_fixed::<7>(p, k),
+                    8 => self.newton_fixed::<8>(p, k),
+                    9 => self.newton_fixed::<9>(p, k),
+                    10 => self.newton_fixed::<10>(p, k),
+                    11 => self.newton_fixed::<11>(p, k),
+                    12 => self.newton_fixed::<KFIX>(p, k),
+                    _ => None,
+                };
+                if let Some(ok) = solved {
+                    if !ok {
+                        return (PrimalOutcome::Numerical, iterations);
                     }
-                    if !cholesky_fixed(&mut m, k) {
-                        self.assemble(p, k, |a, b, h| m[a][b] = h);
-                        for a in 0..k {
-                            m[a][a] += self.arc_curvature(a, true);
-                        }
-                        if !cholesky_fixed(&mut m, k) {
-                            return (PrimalOutcome::Numerical, iterations);
-                        }
-                    }
-                    let mut x = [0.0; KFIX];
-                    x[..k].copy_from_slice(&self.rhs[..k]);
-                    cholesky_fixed_solve(&m, k, &mut x);
-                    self.step[..k].copy_from_slice(&x[..k]);
                 } else {
                     let mut mat = core::mem::take(&mut self.mat);
                     self.assemble(p, k, |a, b, h| mat[a * k + b] = h);
@@ -732,6 +733,30 @@ impl Primal {
                 put(a, b, h);
             }
         }
+    }
+
+    /// The Newton step into `step` for exactly `N = k` variables (a compiled size each); the
+    /// arc curvature with the true multipliers, clamped if that is indefinite. `Some(false)`
+    /// when neither factors, `None` when `k != N`.
+    fn newton_fixed<const N: usize>(&mut self, p: &ReferenceProblem, k: usize) -> Option<bool> {
+        if k != N {
+            return None;
+        }
+        let mut m = [[0.0; N]; N];
+        for clamp in [false, true] {
+            self.assemble(p, k, |a, b, h| m[a][b] = h);
+            for a in 0..N {
+                m[a][a] += self.arc_curvature(a, clamp);
+            }
+            if cholesky_padded(&mut m) {
+                let mut x = [0.0; N];
+                x[..k].copy_from_slice(&self.rhs[..k]);
+                cholesky_padded_solve(&m, &mut x);
+                self.step[..k].copy_from_slice(&x[..k]);
+                return Some(true);
+            }
+        }
+        Some(false)
     }
 
     /// The arc curvature on the diagonal of variable `a`: the multiplier (the Riemannian
