@@ -45,6 +45,8 @@ pub(crate) enum PMode {
 /// Result of a run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub(crate) enum PrimalOutcome {
+    /// The bound (M2) is below the tolerance at a KKT-tight point: certified.
+    Certified,
     /// The restricted problem is solved and no multiplier is negative: KKT to tolerance.
     Optimal,
     /// The cap was hit (the point is feasible and better than the start).
@@ -327,6 +329,7 @@ impl Primal {
         max_it: u32,
         tol_abs: f64,
         tol_rel: f64,
+        g_blocks: &[Mat6],
     ) -> (PrimalOutcome, u32) {
         let n = p.group_count();
         for i in 0..n {
@@ -337,6 +340,8 @@ impl Primal {
         let (mut f, mut wr) = Self::objective(p, &self.y, w);
         let mut iterations = 0;
         let mut stalled = false;
+        // The current point was reached by an accepted Newton step.
+        let mut after_step = false;
         loop {
             self.gradients(p, &wr);
             // Variables, their columns B = A J (and W B), and the reduced gradient.
@@ -359,6 +364,25 @@ impl Primal {
                     PMode::Corner { .. } | PMode::Apex => {}
                 }
             }
+            // The reduced gradient first: at a KKT-tight point reached by a Newton step the
+            // certificate is tried before another factorization (its bound includes any
+            // wrong-sign multiplier, so it holds only when no release is due).
+            for v in 0..k {
+                self.rhs[v] = -dot(self.var_dir[v], self.grad[self.var_group[v]]);
+            }
+            let tol = tol_abs + tol_rel * f.abs();
+            let mut reduced = 0.0_f64;
+            for v in 0..k {
+                reduced = reduced.max(self.rhs[v].abs());
+            }
+            let scale = self.grad[..n]
+                .iter()
+                .fold(0.0_f64, |m, g| m.max(g[0].abs()).max(g[1].abs()));
+            let kkt_tight = reduced <= KKT_REL * scale;
+            if kkt_tight && after_step && self.gap_bound(p, g_blocks) <= tol {
+                return (PrimalOutcome::Certified, iterations);
+            }
+            after_step = false;
             let mut dec = 0.0;
             if k > 0 {
                 for v in 0..k {
@@ -374,7 +398,6 @@ impl Primal {
                     }
                     self.bcol[v] = b;
                     self.wbcol[v] = wb;
-                    self.rhs[v] = -dot(d, self.grad[i]);
                 }
                 // One compiled size per variable count: fixed bounds, no padding work.
                 let solved = match k {
@@ -430,15 +453,7 @@ impl Primal {
             // tightly too; or the last step decreased F at its rounding level only):
             // release or stop. Nearly solved (the multipliers' signs are settled): release
             // early, since a wrong-sign arc slows Newton to a linear rate.
-            let tol = tol_abs + tol_rel * f.abs();
-            let mut reduced = 0.0_f64;
-            for v in 0..k {
-                reduced = reduced.max(self.rhs[v].abs());
-            }
-            let scale = self.grad[..n]
-                .iter()
-                .fold(0.0_f64, |m, g| m.max(g[0].abs()).max(g[1].abs()));
-            let solved = k == 0 || (dec <= 1e-2 * tol && reduced <= KKT_REL * scale) || stalled;
+            let solved = k == 0 || (dec <= 1e-2 * tol && kkt_tight) || stalled;
             stalled = false;
             if (solved || dec <= 1e-4 * f.abs()) && self.release(p) {
                 if iterations >= max_it {
@@ -559,6 +574,7 @@ impl Primal {
                 self.retract(p, alpha);
                 let (ft, wt) = Self::objective(p, &self.y_try, w);
                 if ft <= f - 1e-4 * alpha * dec {
+                    after_step = true;
                     // A decrease at the rounding level of F: Newton has reached the floor.
                     stalled = f - ft <= 16.0 * f64::EPSILON * f.abs();
                     core::mem::swap(&mut self.y, &mut self.y_try);

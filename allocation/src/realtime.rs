@@ -617,16 +617,13 @@ impl Realtime {
             self.primal_iterations,
             self.tol_abs,
             self.tol_rel,
+            &self.g_blocks,
         );
-        if outcome == PrimalOutcome::Optimal {
-            let f = self.problem.objective_solver(&self.primal.y, w);
-            let gap = self.primal.gap_bound(&self.problem, &self.g_blocks);
-            if gap <= self.tol_abs + self.tol_rel * f.abs() {
-                self.y.copy_from_slice(&self.primal.y);
-                self.y_prev.copy_from_slice(&self.y);
-                self.have_prev = true;
-                return (Status::Solved, iterations, Certificate::DualGap);
-            }
+        if self.primal_certified(outcome, w) {
+            self.y.copy_from_slice(&self.primal.y);
+            self.y_prev.copy_from_slice(&self.y);
+            self.have_prev = true;
+            return (Status::Solved, iterations, Certificate::DualGap);
         }
         // Hand over to the dual active set: it certifies the primal's point with one
         // evaluation, or finishes from it.
@@ -696,23 +693,40 @@ impl Realtime {
         // KKT conditions to the primal's standard (reduced gradient at the rounding level),
         // and the primal's bound (M2) then certifies the point returned.
         self.primal.y.copy_from_slice(&self.y);
-        let (outcome, it) =
-            self.primal
-                .solve(&self.problem, w, PRIMAL_POLISH, self.tol_abs, self.tol_rel);
+        let (outcome, it) = self.primal.solve(
+            &self.problem,
+            w,
+            PRIMAL_POLISH,
+            self.tol_abs,
+            self.tol_rel,
+            &self.g_blocks,
+        );
         iterations += it;
         let mut certificate = Certificate::ObjectiveBound;
-        if outcome == PrimalOutcome::Optimal {
-            let f = self.problem.objective_solver(&self.primal.y, w);
-            let f_dual = self.problem.objective_solver(&self.y, w);
-            let gap = self.primal.gap_bound(&self.problem, &self.g_blocks);
-            if gap <= self.tol_abs + self.tol_rel * f.abs() && f <= f_dual {
-                self.y.copy_from_slice(&self.primal.y);
-                certificate = Certificate::DualGap;
-            }
+        let f_dual = self.problem.objective_solver(&self.y, w);
+        if self.primal_certified(outcome, w)
+            && self.problem.objective_solver(&self.primal.y, w) <= f_dual
+        {
+            self.y.copy_from_slice(&self.primal.y);
+            certificate = Certificate::DualGap;
         }
         self.y_prev.copy_from_slice(&self.y);
         self.have_prev = true;
         (Status::Solved, iterations, certificate)
+    }
+
+    /// True when the primal method's point is certified: by the method itself, or by the
+    /// bound (M2) after a solved run.
+    fn primal_certified(&mut self, outcome: PrimalOutcome, w: &Vec6) -> bool {
+        match outcome {
+            PrimalOutcome::Certified => true,
+            PrimalOutcome::Optimal => {
+                let f = self.problem.objective_solver(&self.primal.y, w);
+                let gap = self.primal.gap_bound(&self.problem, &self.g_blocks);
+                gap <= self.tol_abs + self.tol_rel * f.abs()
+            }
+            PrimalOutcome::Capped | PrimalOutcome::Numerical => false,
+        }
     }
 
     /// Modes and disc multipliers from the barrier's point `yb` at parameter `t`: an edge
