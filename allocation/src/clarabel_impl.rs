@@ -15,7 +15,7 @@
 //! may beat its objective by about 1e-4 relative. The output is projected onto the sets to
 //! remove the last rounding-level infeasibility.
 
-use crate::problem::{ReferenceProblem, SetKind};
+use crate::problem::ReferenceProblem;
 use crate::{AllocError, AllocationInfo, AllocationOutput, Allocator, AllocatorSettings, Status};
 use alloc::string::ToString;
 use alloc::vec;
@@ -68,36 +68,15 @@ fn backend(e: impl ToString) -> AllocError {
     }
 }
 
-/// Upper triangle of `A^T W A + lambda I` in column order.
-fn hessian_values(p: &ReferenceProblem, out: &mut [f64]) {
-    let m = p.cols.len();
-    let mut k = 0;
-    for j in 0..m {
-        for i in 0..=j {
-            let mut h = 0.0;
-            for r in 0..6 {
-                h += p.cols[i][r] * p.w[r] * p.cols[j][r];
-            }
-            if i == j {
-                h += p.lambda;
-            }
-            out[k] = h;
-            k += 1;
-        }
-    }
-}
-
 impl Clarabel {
     fn update_step(&mut self, w: &[f64; 6]) -> Result<(), AllocError> {
         let p = &self.problem;
         if self.revision != p.revision {
-            hessian_values(p, &mut self.p_values);
+            p.hessian_upper_values(&mut self.p_values);
             self.solver.update_P(&self.p_values).map_err(backend)?;
             self.revision = p.revision;
         }
-        for (j, c) in p.cols.iter().enumerate() {
-            self.q[j] = -(0..6).map(|r| c[r] * p.w[r] * w[r]).sum::<f64>();
-        }
+        p.linear_cost(w, &mut self.q);
         for i in 0..p.group_count() {
             let set = p.set(i);
             let base = self.row_start[i];
@@ -105,13 +84,9 @@ impl Clarabel {
             self.b[base] = if set.r > 0.0 { set.r } else { 1.0 };
             if self.rows[i] == Rows::SocWedge {
                 let idx = self.wedge_idx[i];
-                let (nh, nl, bb) = match set.kind {
-                    SetKind::Wedge => (set.n_hi, set.n_lo, 0.0),
-                    SetKind::Ray => {
-                        let n = [set.c[1], -set.c[0]];
-                        (n, [-n[0], -n[1]], 0.0)
-                    }
-                    _ => ([0.0; 2], [0.0; 2], 1.0),
+                let (nh, nl, bb) = match set.edge_rows() {
+                    Some((nh, nl)) => (nh, nl, 0.0),
+                    None => ([0.0; 2], [0.0; 2], 1.0),
                 };
                 self.a_values[idx[0]] = nh[0];
                 self.a_values[idx[1]] = nl[0];
@@ -212,7 +187,7 @@ impl Allocator for Clarabel {
             p_colptr.push(p_rowval.len());
         }
         let mut p_values = vec![0.0; p_rowval.len()];
-        hessian_values(&problem, &mut p_values);
+        problem.hessian_upper_values(&mut p_values);
         let pm = CscMatrix::new(m, m, p_colptr, p_rowval, p_values.clone());
         let mut b = vec![0.0; nrows];
         for i in 0..n {

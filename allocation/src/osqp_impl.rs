@@ -15,7 +15,7 @@
 //! 4000-iteration cap on some saturated wrenches (then `MaxIterations`, a feasible but poor
 //! answer); it is not covered by the allocation-counting test.
 
-use crate::problem::{ReferenceProblem, SetKind};
+use crate::problem::ReferenceProblem;
 use crate::{AllocError, AllocationInfo, AllocationOutput, Allocator, AllocatorSettings, Status};
 use alloc::borrow::Cow;
 use alloc::string::ToString;
@@ -62,29 +62,11 @@ impl core::fmt::Debug for Osqp {
     }
 }
 
-fn hessian_values(p: &ReferenceProblem, out: &mut [f64]) {
-    let m = p.cols.len();
-    let mut k = 0;
-    for j in 0..m {
-        for i in 0..=j {
-            let mut h = 0.0;
-            for r in 0..6 {
-                h += p.cols[i][r] * p.w[r] * p.cols[j][r];
-            }
-            if i == j {
-                h += p.lambda;
-            }
-            out[k] = h;
-            k += 1;
-        }
-    }
-}
-
 impl Osqp {
     fn update_step(&mut self, w: &[f64; 6]) {
         let p = &self.problem;
         if self.revision != p.revision {
-            hessian_values(p, &mut self.p_values);
+            p.hessian_upper_values(&mut self.p_values);
             let pm = OsqpCsc {
                 nrows: self.y.len(),
                 ncols: self.y.len(),
@@ -95,9 +77,7 @@ impl Osqp {
             self.solver.update_P(pm);
             self.revision = p.revision;
         }
-        for (j, c) in p.cols.iter().enumerate() {
-            self.q[j] = -(0..6).map(|r| c[r] * p.w[r] * w[r]).sum::<f64>();
-        }
+        p.linear_cost(w, &mut self.q);
         for i in 0..p.group_count() {
             let set = p.set(i);
             let base = self.row_start[i];
@@ -106,13 +86,9 @@ impl Osqp {
             }
             if self.wedge[i] {
                 let idx = self.wedge_idx[i];
-                let (nh, nl, ub) = match set.kind {
-                    SetKind::Wedge => (set.n_hi, set.n_lo, 0.0),
-                    SetKind::Ray => {
-                        let n = [set.c[1], -set.c[0]];
-                        (n, [-n[0], -n[1]], 0.0)
-                    }
-                    _ => ([0.0; 2], [0.0; 2], INF),
+                let (nh, nl, ub) = match set.edge_rows() {
+                    Some((nh, nl)) => (nh, nl, 0.0),
+                    None => ([0.0; 2], [0.0; 2], INF),
                 };
                 self.a_values[idx[0]] = nh[0];
                 self.a_values[idx[1]] = nl[0];
@@ -210,7 +186,7 @@ impl Allocator for Osqp {
             p_indptr.push(p_indices.len());
         }
         let mut p_values = vec![0.0; p_indices.len()];
-        hessian_values(&problem, &mut p_values);
+        problem.hessian_upper_values(&mut p_values);
         let mut l = vec![-INF; nrows];
         let mut u = vec![INF; nrows];
         for i in 0..n {

@@ -225,6 +225,21 @@ impl GroupSet {
         }
     }
 
+    /// The two edge rows `n . y <= 0` a conic or polygonal solver imposes for this set
+    /// (`n_hi`, `n_lo`; a ray's pair of opposite normals pins it to its line), or `None`
+    /// when no edge binds (a disc, the origin).
+    #[must_use]
+    pub fn edge_rows(&self) -> Option<([f64; 2], [f64; 2])> {
+        match self.kind {
+            SetKind::Wedge => Some((self.n_hi, self.n_lo)),
+            SetKind::Ray => {
+                let n = [self.c[1], -self.c[0]];
+                Some((n, [-n[0], -n[1]]))
+            }
+            SetKind::Disc | SetKind::Zero => None,
+        }
+    }
+
     /// Distance from `y` to the set, N.
     #[must_use]
     pub fn distance(&self, y: [f64; 2]) -> f64 {
@@ -816,6 +831,33 @@ impl ReferenceProblem {
             f += 0.5 * self.w[k] * r * r;
         }
         f + 0.5 * self.lambda * y.iter().map(|v| v * v).sum::<f64>()
+    }
+
+    /// Upper triangle of the objective's Hessian `A^T W A + lambda I` (solver coordinates),
+    /// column by column: what the QP and SOCP strategies hand their solvers.
+    pub(crate) fn hessian_upper_values(&self, out: &mut [f64]) {
+        let m = self.cols.len();
+        let mut k = 0;
+        for j in 0..m {
+            for i in 0..=j {
+                let mut h = 0.0;
+                for r in 0..6 {
+                    h += self.cols[i][r] * self.w[r] * self.cols[j][r];
+                }
+                if i == j {
+                    h += self.lambda;
+                }
+                out[k] = h;
+                k += 1;
+            }
+        }
+    }
+
+    /// The objective's linear term `-A^T W w` (solver coordinates) into `q`.
+    pub(crate) fn linear_cost(&self, w: &Vec6, q: &mut [f64]) {
+        for (qj, c) in q.iter_mut().zip(&self.cols) {
+            *qj = -(0..6).map(|r| c[r] * self.w[r] * w[r]).sum::<f64>();
+        }
     }
 
     /// Physical `x` (lateral, vertical per group) to solver coordinates.
