@@ -91,7 +91,7 @@
 //! Woodbury; at most 60 steps to a loose gap), a dual polish from its multipliers, and a
 //! second barrier run to 1e-10 ([`Certificate::Barrier`]). Past every cap the best feasible
 //! point of all phases is returned as `MaxIterations`. [`Realtime::iteration_cap`] is the sum
-//! of the caps (172 steps for six groups), so the worst case is a fixed, data-independent
+//! of the caps (176 steps for six groups), so the worst case is a fixed, data-independent
 //! amount of work; every step is one 6 x 6 or `k x k` (`k <= 2 n`) factorization.
 //!
 //! **Why this method.** The dual methods we tried first converge slowly or cycle when many
@@ -106,7 +106,7 @@
 //! wrenches that saturate some groups (the solution then rests on the tiny `lambda`, and the
 //! arcs' multipliers are of its order) converge only linearly for many steps and often end in
 //! the fallbacks; they are a few percent of the active calls on random wrenches. Cold starts
-//! on independent random wrenches take about 6 Newton steps at about 0.5 us each: above the
+//! on independent random wrenches take about 6 Newton steps at about 0.4 us each: above the
 //! 1.5 us target at p50.
 //!
 //! ## Tilts, idle speed, priorities, faults
