@@ -70,7 +70,10 @@ proptest! {
         if angle(&d, &-n_true) > 60f64.to_radians() { d = -n_true; }
         let dist = rng.range(0.2, 3.0);
         let hit = origin + d * dist;
-        let pts = disk(&mut rng, hit, n_true, 0.3, 800, 0.0);
+        // 4000 points: the 5 cm selection cylinder then holds about 110 of them at normal
+        // incidence (800 left about 22 on average, and fewer than the 10 a fit needs about
+        // once in a thousand cases: a seed that failed is kept in the regressions file).
+        let pts = disk(&mut rng, hit, n_true, 0.3, 4000, 0.0);
         let axis = Axis::new(origin, d).unwrap();
         let fit = fitter(0.05).fit(&PointCloud::unorganized(pts), &axis, None).unwrap();
         let s = fit.surface;
