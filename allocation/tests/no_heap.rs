@@ -2,7 +2,7 @@
 //! makes no heap allocation for `pinv` and `realtime`, on the fast path and the exact path,
 //! with and without the rate limit.
 //!
-//! The counting allocator (`omav-test-support`) sees every thread: this binary has one test.
+//! The counting allocator (`omav-test-support`) counts the measuring thread only.
 
 mod common;
 
@@ -10,7 +10,7 @@ use common::*;
 use omav_allocation::{Allocator, Strategy};
 use omav_model::Vehicle;
 
-use omav_test_support::{CountingAllocator, allocations};
+use omav_test_support::{CountingAllocator, count_allocations};
 
 #[global_allocator]
 static GLOBAL: CountingAllocator = CountingAllocator;
@@ -37,23 +37,23 @@ fn allocate_never_touches_the_heap() {
             let mut a = build(&v, s, dt);
             let mut out = a.new_output();
             let mut active = 0;
-            let before = allocations();
-            for (k, w) in wrenches.iter().enumerate() {
-                if k == 200 {
-                    a.set_group_failed(3, true).unwrap();
-                    a.set_rotor_failed(1, 0, true).unwrap();
+            let mut bad = None;
+            let allocations = count_allocations(|| {
+                for (k, w) in wrenches.iter().enumerate() {
+                    if k == 200 {
+                        a.set_group_failed(3, true).unwrap();
+                        a.set_rotor_failed(1, 0, true).unwrap();
+                    }
+                    let info = a.allocate(w, &mut out);
+                    active += usize::from(info.active);
                 }
-                let info = a.allocate(w, &mut out);
-                active += usize::from(info.active);
-            }
-            let bad = a.allocate(&[f64::NAN; 6], &mut out);
-            let after = allocations();
+                bad = Some(a.allocate(&[f64::NAN; 6], &mut out));
+            });
             assert_eq!(
-                after - before,
+                allocations,
                 0,
-                "{} dt {dt}: {} heap allocations",
-                s.name(),
-                after - before
+                "{} dt {dt}: {allocations} heap allocations",
+                s.name()
             );
             assert!(
                 active > 50,

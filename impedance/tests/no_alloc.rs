@@ -7,7 +7,7 @@ use omav_impedance::{BodyState, ImpedanceConfig, ImpedanceController, Setpoint, 
 use omav_model::nalgebra::{Matrix3, Vector3};
 use omav_model::so3::exp_so3;
 use omav_model::{Vehicle, Wrench};
-use omav_test_support::{CountingAllocator, allocations};
+use omav_test_support::{CountingAllocator, count_allocations};
 
 #[global_allocator]
 static GLOBAL: CountingAllocator = CountingAllocator;
@@ -22,43 +22,41 @@ fn estimator_and_controller_steps_allocate_nothing() {
     let sp = Setpoint::hold(Vector3::new(0.0, 0.0, 1.0), Matrix3::identity());
     let mut tau_a = ctrl.last_wrench();
 
-    let before = allocations();
     let mut sum = 0.0;
-    for k in 0..2000 {
-        let t = f64::from(k) * 0.004;
-        let mut s = BodyState::at_rest(
-            Vector3::new(0.1 * t.sin(), 0.0, 1.0),
-            exp_so3(&Vector3::new(0.1 * t.cos(), 0.05, 0.2 * t.sin())),
-        );
-        s.velocity_body_m_s = Vector3::new(0.1 * t.cos(), 0.0, 0.0);
-        s.angular_velocity_body_rad_s = Vector3::new(0.0, 0.1, 0.2 * t.cos());
-        let mut sp_k = sp;
-        let mut dt = 0.004;
-        let mut est_in = None;
-        match k % 100 {
-            10 => s.position_m.x = f64::NAN,
-            20 => sp_k.position_m.y = f64::INFINITY,
-            30 => {
-                est_in = Some(Wrench::new(
-                    Vector3::new(f64::NAN, 0.0, 0.0),
-                    Vector3::zeros(),
-                ))
+    let allocations = count_allocations(|| {
+        for k in 0..2000 {
+            let t = f64::from(k) * 0.004;
+            let mut s = BodyState::at_rest(
+                Vector3::new(0.1 * t.sin(), 0.0, 1.0),
+                exp_so3(&Vector3::new(0.1 * t.cos(), 0.05, 0.2 * t.sin())),
+            );
+            s.velocity_body_m_s = Vector3::new(0.1 * t.cos(), 0.0, 0.0);
+            s.angular_velocity_body_rad_s = Vector3::new(0.0, 0.1, 0.2 * t.cos());
+            let mut sp_k = sp;
+            let mut dt = 0.004;
+            let mut est_in = None;
+            match k % 100 {
+                10 => s.position_m.x = f64::NAN,
+                20 => sp_k.position_m.y = f64::INFINITY,
+                30 => {
+                    est_in = Some(Wrench::new(
+                        Vector3::new(f64::NAN, 0.0, 0.0),
+                        Vector3::zeros(),
+                    ))
+                }
+                40 => dt = 0.0,
+                50 => est.reset(),
+                _ => {}
             }
-            40 => dt = 0.0,
-            50 => est.reset(),
-            _ => {}
+            let e = est.update(dt, &s.attitude, &s.velocity(), &tau_a);
+            let out = ctrl.update(&s, &sp_k, &est_in.unwrap_or(e.wrench));
+            tau_a = out.wrench;
+            sum += tau_a.force.z;
         }
-        let e = est.update(dt, &s.attitude, &s.velocity(), &tau_a);
-        let out = ctrl.update(&s, &sp_k, &est_in.unwrap_or(e.wrench));
-        tau_a = out.wrench;
-        sum += tau_a.force.z;
-    }
-    let after = allocations();
+    });
     assert!(sum.is_finite());
     assert_eq!(
-        after - before,
-        0,
-        "per-tick calls allocated {} times",
-        after - before
+        allocations, 0,
+        "per-tick calls allocated {allocations} times"
     );
 }

@@ -2,7 +2,7 @@
 //! over a whole mission (approach, align, contact, slide, leave, hold; a coverage run; the
 //! aborts), once the planner is built.
 //!
-//! The counting allocator (`omav-test-support`) sees every thread: this binary has one test.
+//! The counting allocator (`omav-test-support`) counts the measuring thread only.
 
 mod common;
 

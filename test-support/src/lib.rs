@@ -12,16 +12,16 @@
 //! assert_eq!(n, 0);
 //! ```
 //!
-//! Every thread of the test binary counts, so a binary that uses it keeps its measured
-//! tests from running beside others (one test function, or the lock
-//! [`count_allocations`] takes).
+//! Only the thread running [`count_allocations`] counts: the test harness's own thread
+//! allocates at moments that depend on scheduling (its channel's waker list), which made a
+//! count over all threads flaky on a loaded machine.
 
 // The workspace's only `unsafe`: replacing the global allocator needs `unsafe impl
 // GlobalAlloc` (there is no safe way). Each method forwards unchanged to `System`.
 #![allow(unsafe_code)]
 
 use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::Mutex;
+use std::cell::Cell;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 /// The system allocator, counting allocations and reallocations.
@@ -29,13 +29,23 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 pub struct CountingAllocator;
 
 static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
-static MEASURING: Mutex<()> = Mutex::new(());
+
+thread_local! {
+    // Const-initialized and without a destructor: reading it never allocates.
+    static MEASURING: Cell<bool> = const { Cell::new(false) };
+}
+
+fn counting_here() -> bool {
+    MEASURING.try_with(Cell::get).unwrap_or(false)
+}
 
 // SAFETY: every method forwards its arguments unchanged to `System`, which upholds the
 // `GlobalAlloc` contract; the counter is a relaxed atomic that never allocates.
 unsafe impl GlobalAlloc for CountingAllocator {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        if counting_here() {
+            ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        }
         // SAFETY: same layout, forwarded.
         unsafe { System.alloc(layout) }
     }
@@ -46,28 +56,21 @@ unsafe impl GlobalAlloc for CountingAllocator {
     }
 
     unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        if counting_here() {
+            ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        }
         // SAFETY: forwarded unchanged.
         unsafe { System.realloc(ptr, layout, new_size) }
     }
 }
 
-/// Allocations and reallocations since the program started (all threads), when
-/// [`CountingAllocator`] is the global allocator; 0 otherwise.
-#[must_use]
-pub fn allocations() -> usize {
-    ALLOCATIONS.load(Ordering::SeqCst)
-}
-
-/// Runs `f` and returns the allocations and reallocations made meanwhile (all threads). Calls
-/// are serialized by a lock, so measured closures of one binary do not count each other.
+/// Runs `f` and returns the allocations and reallocations it made on this thread.
 pub fn count_allocations(f: impl FnOnce()) -> usize {
-    let _guard = MEASURING
-        .lock()
-        .unwrap_or_else(std::sync::PoisonError::into_inner);
-    let before = allocations();
+    let before = ALLOCATIONS.load(Ordering::SeqCst);
+    let _ = MEASURING.try_with(|m| m.set(true));
     f();
-    allocations() - before
+    let _ = MEASURING.try_with(|m| m.set(false));
+    ALLOCATIONS.load(Ordering::SeqCst) - before
 }
 
 #[cfg(test)]
@@ -78,7 +81,7 @@ mod tests {
     static GLOBAL: CountingAllocator = CountingAllocator;
 
     #[test]
-    fn counts_an_allocation_and_nothing_else() {
+    fn counts_this_threads_allocations_only() {
         let none = count_allocations(|| {
             let x = std::hint::black_box([1.0_f64; 16]);
             std::hint::black_box(x.iter().sum::<f64>());
@@ -88,5 +91,17 @@ mod tests {
             std::hint::black_box(vec![1.0_f64; 16]);
         });
         assert!(one >= 1, "a Vec counted {one} times");
+        let elsewhere = count_allocations(|| {
+            std::thread::scope(|t| {
+                t.spawn(|| std::hint::black_box(vec![1.0_f64; 16]));
+            });
+        });
+        // Spawning allocates on this thread; the Vec on the other thread is not counted.
+        let spawn_only = count_allocations(|| {
+            std::thread::scope(|t| {
+                t.spawn(|| ());
+            });
+        });
+        assert_eq!(elsewhere, spawn_only);
     }
 }
