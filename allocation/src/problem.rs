@@ -357,6 +357,24 @@ struct Group {
     r: f64,
 }
 
+impl Group {
+    /// The interval of tilts the group may take this step from tilt `prev`, rad: its range
+    /// cut by the rate window (free servos have an unbounded range).
+    #[inline]
+    fn step_interval(&self, prev: f64, dt: f64) -> (f64, f64) {
+        let (mut lo, mut hi) = match self.tilt {
+            TiltKind::Free => (f64::NEG_INFINITY, f64::INFINITY),
+            _ => (self.tilt_min, self.tilt_max),
+        };
+        if dt > 0.0 {
+            let h = self.rate * dt;
+            lo = lo.max(prev - h);
+            hi = hi.min(prev + h);
+        }
+        (lo, hi)
+    }
+}
+
 /// The reference problem of one vehicle, with its per-step sets and tilt state.
 ///
 /// Built once by every strategy; the per-step parts are overwritten in place.
@@ -699,17 +717,7 @@ impl ReferenceProblem {
     /// The interval of tilts a group may take this step, rad: its range cut by the rate
     /// window around the previous tilt (free servos have an unbounded range).
     fn step_interval(&self, i: usize) -> (f64, f64) {
-        let g = &self.groups[i];
-        let (mut lo, mut hi) = match g.tilt {
-            TiltKind::Free => (f64::NEG_INFINITY, f64::INFINITY),
-            _ => (g.tilt_min, g.tilt_max),
-        };
-        if self.dt > 0.0 {
-            let h = g.rate * self.dt;
-            lo = lo.max(self.prev_tilt[i] - h);
-            hi = hi.min(self.prev_tilt[i] + h);
-        }
-        (lo, hi)
+        self.groups[i].step_interval(self.prev_tilt[i], self.dt)
     }
 
     /// Computes this step's sets from the previous tilts. Allocation-free; trigonometry only
@@ -1051,16 +1059,7 @@ impl ReferenceProblem {
                 // Angle from the previous direction: continuous, no 2 pi jumps.
                 let delta = atan2(x[0] * pd[1] - x[1] * pd[0], x[0] * pd[0] + x[1] * pd[1]);
                 tilt = prev + delta;
-                // The step's interval (as `step_interval`): the range, cut by the rate window.
-                let (mut lo, mut hi) = match g.tilt {
-                    TiltKind::Free => (f64::NEG_INFINITY, f64::INFINITY),
-                    _ => (g.tilt_min, g.tilt_max),
-                };
-                if dt > 0.0 {
-                    let h = g.rate * dt;
-                    lo = lo.max(prev - h);
-                    hi = hi.min(prev + h);
-                }
+                let (lo, hi) = g.step_interval(prev, dt);
                 // Past a range end by a turn's worth: the same direction a turn back (only
                 // when that lies in the range; a rounding excess at an end must not send the
                 // tilt to the far end of the window, measured: it left the direction and the

@@ -602,7 +602,8 @@ impl Realtime {
         // Start of the primal method: the better of the clipped pseudo-inverse and the
         // previous solution (both feasible after projection onto this step's sets).
         let p = &self.problem;
-        p.unconstrained(w, &mut self.primal.y);
+        // `begin` left P w in self.y.
+        self.primal.y.copy_from_slice(&self.y);
         p.project_all(&mut self.primal.y);
         if self.have_prev {
             self.y_try.copy_from_slice(&self.y_prev);
