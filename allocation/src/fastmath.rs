@@ -22,42 +22,34 @@ const Q: [f64; 5] = [
 /// The part of `pi/4` a double misses.
 const MOREBITS: f64 = 6.123_233_995_736_766e-17;
 
-/// `atan(z)` for `z` in `[0, 1]`.
+/// `atan(z)` for `z` in `[0, 1]`. Both reductions are computed and one is selected, so the
+/// compiler can emit selects instead of a branch that random directions mispredict.
 #[inline]
 fn atan_unit(z: f64) -> f64 {
-    let (base, t, extra) = if z > 0.66 {
-        (FRAC_PI_4, (z - 1.0) / (z + 1.0), 0.5 * MOREBITS)
-    } else {
-        (0.0, z, 0.0)
-    };
+    let big = z > 0.66;
+    let reduced = (z - 1.0) / (z + 1.0);
+    let t = if big { reduced } else { z };
+    let base = if big { FRAC_PI_4 } else { 0.0 };
+    let extra = if big { 0.5 * MOREBITS } else { 0.0 };
     let s = t * t;
     let p = (((P[0] * s + P[1]) * s + P[2]) * s + P[3]) * s + P[4];
     let q = ((((s + Q[0]) * s + Q[1]) * s + Q[2]) * s + Q[3]) * s + Q[4];
     base + (t * s * p / q + t + extra)
 }
 
-/// Four-quadrant arc tangent of `y / x`, rad, in `[-pi, pi]`; libm's for non-finite input
-/// and at the origin.
+/// Four-quadrant arc tangent of `y / x`, rad, in `[-pi, pi]`, for finite arguments not both
+/// zero (the caller guarantees it: a group's force above its direction threshold), with no
+/// checks, written with selects (no branch on the octant).
 #[inline]
 #[must_use]
-pub fn atan2(y: f64, x: f64) -> f64 {
-    if y == 0.0 && x > 0.0 {
-        // The common case of a group that keeps its direction.
-        return y;
-    }
+pub fn atan2_finite(y: f64, x: f64) -> f64 {
     let (ax, ay) = (x.abs(), y.abs());
-    if !(ax.is_finite() && ay.is_finite()) || (ax == 0.0 && ay == 0.0) {
-        return libm::atan2(y, x);
-    }
-    let mut a = if ay > ax {
-        FRAC_PI_2 - atan_unit(ax / ay)
-    } else {
-        atan_unit(ay / ax)
-    };
-    if x < 0.0 {
-        a = PI - a;
-    }
-    if y < 0.0 { -a } else { a }
+    let swap = ay > ax;
+    let z = if swap { ax } else { ay } / if swap { ay } else { ax };
+    let u = atan_unit(z);
+    let a = if swap { FRAC_PI_2 - u } else { u };
+    let a = if x < 0.0 { PI - a } else { a };
+    a.copysign(y)
 }
 
 #[cfg(test)]
@@ -75,7 +67,7 @@ mod tests {
             let a = ((seed >> 11) as f64 / (1u64 << 53) as f64) * 2.0 * PI - PI;
             let r = 10f64.powi((k % 13) as i32 - 6);
             let (y, x) = (r * a.sin(), r * a.cos());
-            let e = (atan2(y, x) - libm::atan2(y, x)).abs();
+            let e = (atan2_finite(y, x) - libm::atan2(y, x)).abs();
             worst = worst.max(e);
         }
         for &(y, x) in &[
@@ -85,11 +77,18 @@ mod tests {
             (-1.0, 0.0),
             (1.0, 1.0),
             (-1e-300, -1.0),
+            (-0.0, -1.0),
+            (0.0, -1.0),
+            (-0.0, 1.0),
         ] {
-            worst = worst.max((atan2(y, x) - libm::atan2(y, x)).abs());
+            let (a, b) = (atan2_finite(y, x), libm::atan2(y, x));
+            worst = worst.max((a - b).abs());
+            assert_eq!(
+                a.is_sign_negative(),
+                b.is_sign_negative(),
+                "sign at ({y}, {x})"
+            );
         }
         assert!(worst <= 1e-15, "worst error {worst}");
-        assert!(atan2(f64::NAN, 1.0).is_nan());
-        assert_eq!(atan2(0.0, 0.0), 0.0);
     }
 }

@@ -40,11 +40,12 @@ impl Allocator for Pinv {
             Ok(active) => active,
             Err(info) => return info,
         };
-        if active {
-            self.problem.project_all(&mut self.y);
+        if !active {
+            return self.problem.finish_unconstrained(wrench, &self.y, out);
         }
+        self.problem.project_all(&mut self.y);
         self.problem
-            .finish(wrench, &self.y, out, Status::Solved, 0, active)
+            .finish(wrench, &self.y, out, Status::Solved, 0, true)
     }
 
     fn problem(&self) -> &ReferenceProblem {

@@ -10,7 +10,7 @@
 //! lies on the ray's line exactly, and the common case (ray not active) keeps the fast path.
 //! A failed group has both columns zeroed and the set `{0}`.
 
-use crate::fastmath::atan2;
+use crate::fastmath::atan2_finite;
 use crate::linalg::{Mat6, Vec6};
 use crate::{
     AllocError, AllocationInfo, AllocationOutput, AllocatorSettings, PriorityMode, Status,
@@ -353,6 +353,12 @@ struct Group {
     failed: bool,
     /// Derived on reconfiguration: sum of alive thrust coefficients, N/(rad/s)^2.
     k_alive: f64,
+    /// Derived: `1 / k_alive` (0 for a dead group), (rad/s)^2/N.
+    inv_k_alive: f64,
+    /// Derived: alive with every rotor alive, so one speed serves all its rotors.
+    intact: bool,
+    /// The rotors' common speed limits `(min, max)`, rad/s, when they all have the same.
+    uniform_speeds: Option<(f64, f64)>,
     /// Derived: largest force of the alive rotors, N.
     r: f64,
 }
@@ -393,6 +399,8 @@ pub struct ReferenceProblem {
     pub(crate) cols: Vec<Vec6>,
     /// Unconstrained solution map `P = A^T (A A^T + lambda W^-1)^-1`, rows of 6, 2n.
     pub(crate) p_rows: Vec<Vec6>,
+    /// Rows of `A P` (6 x 6): the wrench of the unconstrained optimum is `A P w`.
+    ap_rows: [Vec6; 6],
     /// Diagonal of W.
     pub(crate) w: Vec6,
     /// Diagonal of W^-1.
@@ -407,6 +415,9 @@ pub struct ReferenceProblem {
     prev_dir: Vec<[f64; 2]>,
     /// Bumped on every reconfiguration, so strategies refresh their factorizations.
     pub(crate) revision: u64,
+    /// The revision `sets` were computed for when `dt = 0` (they depend on the configuration
+    /// only then, not on the previous tilts); `u64::MAX` when they must be recomputed.
+    sets_revision: u64,
 }
 
 fn cross3(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
@@ -485,6 +496,15 @@ impl ReferenceProblem {
                 rotor_count: arm.rotors.len(),
                 failed: false,
                 k_alive: 0.0,
+                inv_k_alive: 0.0,
+                intact: false,
+                uniform_speeds: arm.rotors.first().and_then(|a| {
+                    let lim = (a.speed_min_rad_s, a.speed_max_rad_s);
+                    arm.rotors
+                        .iter()
+                        .all(|b| (b.speed_min_rad_s, b.speed_max_rad_s) == lim)
+                        .then_some(lim)
+                }),
                 r: 0.0,
             });
             for rot in &arm.rotors {
@@ -514,6 +534,7 @@ impl ReferenceProblem {
             cols_phys: vec![[0.0; 6]; 2 * n],
             cols: vec![[0.0; 6]; 2 * n],
             p_rows: vec![[0.0; 6]; 2 * n],
+            ap_rows: [[0.0; 6]; 6],
             w,
             w_inv,
             lambda: vehicle.allocation.regularization,
@@ -523,6 +544,7 @@ impl ReferenceProblem {
             prev_tilt: vec![0.0; n],
             prev_dir: vec![[0.0, 1.0]; n],
             revision: 0,
+            sets_revision: u64::MAX,
         };
         for i in 0..n {
             let g = &p.groups[i];
@@ -552,6 +574,11 @@ impl ReferenceProblem {
             }
             let dead = g.failed || k == 0.0;
             g.k_alive = if dead { 0.0 } else { k };
+            g.inv_k_alive = if dead { 0.0 } else { 1.0 / k };
+            g.intact = !dead
+                && self.rotor_failed[g.rotor_start..g.rotor_start + g.rotor_count]
+                    .iter()
+                    .all(|&f| !f);
             g.r = if dead { 0.0 } else { fmax };
             let kappa = if dead { 0.0 } else { drag / k };
             let col = |u: [f64; 3]| {
@@ -597,6 +624,14 @@ impl ReferenceProblem {
         let chol = s.cholesky().ok_or(AllocError::RankDeficient)?;
         for (row, c) in self.p_rows.iter_mut().zip(&self.cols) {
             *row = chol.solve(c);
+        }
+        self.ap_rows = [[0.0; 6]; 6];
+        for (c, row) in self.cols.iter().zip(&self.p_rows) {
+            for k in 0..6 {
+                for l in 0..6 {
+                    self.ap_rows[k][l] += c[k] * row[l];
+                }
+            }
         }
         self.revision += 1;
         Ok(())
@@ -741,12 +776,27 @@ impl ReferenceProblem {
     }
 
     pub(crate) fn prepare_step(&mut self) {
+        if self.dt == 0.0 && self.sets_revision == self.revision {
+            // Without the rate limit the sets depend on the configuration only.
+            return;
+        }
+        self.sets_revision = if self.dt == 0.0 {
+            self.revision
+        } else {
+            u64::MAX
+        };
         for i in 0..self.n {
             let g = &self.groups[i];
             self.sets[i] = if g.r == 0.0 {
                 GroupSet::zero()
             } else if g.tilt == TiltKind::Fixed {
                 GroupSet::ray(g.r, [0.0, 1.0])
+            } else if g.tilt == TiltKind::Free && self.dt > 0.0 && g.rate * self.dt <= FRAC_PI_2 {
+                // A free servo's rate window (the common case): the symmetric wedge below,
+                // without its interval arithmetic.
+                let d = self.prev_dir[i];
+                let (c, s) = g.rate_cs;
+                GroupSet::wedge(g.r, d, rotate(d, (c, -s)), rotate(d, (c, s)))
             } else {
                 let (lo, hi) = self.step_interval(i);
                 let h = g.rate * self.dt;
@@ -1016,6 +1066,44 @@ impl ReferenceProblem {
         active: bool,
     ) -> AllocationInfo {
         let ay = self.wrench_of(y);
+        self.finish_with(w, y, &ay, out, solver_status, iterations, active)
+    }
+
+    /// [`Self::finish`] for the unconstrained optimum `y = P w` that [`Self::begin`] wrote
+    /// (feasible): its wrench is `(A P) w`, a 6 x 6 product instead of `A y`.
+    pub(crate) fn finish_unconstrained(
+        &mut self,
+        w: &Vec6,
+        y: &[f64],
+        out: &mut AllocationOutput,
+    ) -> AllocationInfo {
+        let mut ay = [0.0; 6];
+        for (a, row) in ay.iter_mut().zip(&self.ap_rows) {
+            *a = row[0] * w[0]
+                + row[1] * w[1]
+                + row[2] * w[2]
+                + row[3] * w[3]
+                + row[4] * w[4]
+                + row[5] * w[5];
+        }
+        self.finish_with(w, y, &ay, out, Status::Solved, 0, false)
+    }
+
+    /// [`Self::finish`] with the wrench `ay = A y` given.
+    #[allow(clippy::too_many_arguments)]
+    fn finish_with(
+        &mut self,
+        w: &Vec6,
+        y: &[f64],
+        ay: &Vec6,
+        out: &mut AllocationOutput,
+        solver_status: Status,
+        iterations: u32,
+        active: bool,
+    ) -> AllocationInfo {
+        let n = self.n;
+        // Slices of exact length let the compiler drop the per-index bounds checks.
+        let y = &y[..2 * n];
         let mut saturated = false;
         let mut objective = 0.5 * self.lambda * y.iter().map(|v| v * v).sum::<f64>();
         for k in 0..6 {
@@ -1025,17 +1113,15 @@ impl ReferenceProblem {
                 saturated = true;
             }
         }
-        let mut achieved = [0.0; 6];
-        let n = self.n;
         let dt = self.dt;
-        // Slices of exact length let the compiler drop the per-index bounds checks.
-        let y = &y[..2 * n];
         let forces = &mut out.group_forces_n[..2 * n];
         let tilts = &mut out.tilt_angles_rad[..n];
         let groups = &self.groups[..n];
         let prev_tilts = &mut self.prev_tilt[..n];
         let prev_dirs = &mut self.prev_dir[..n];
-        let cols = &self.cols_phys[..2 * n];
+        // True while every group's rotors make exactly its force: then the achieved wrench is
+        // `A y` (up to rounding), already computed.
+        let mut exact = true;
         for i in 0..n {
             let g = &groups[i];
             let yi = [y[2 * i], y[2 * i + 1]];
@@ -1050,16 +1136,14 @@ impl ReferenceProblem {
             let f = sqrt(dot(x, x));
             let prev = prev_tilts[i];
             let mut tilt = prev;
-            let mut unit = prev_dirs[i];
             if g.tilt == TiltKind::Fixed {
                 tilt = g.tilt_min;
-                unit = g.fixed_dir;
+                prev_dirs[i] = g.fixed_dir;
             } else if f > FORCE_EPSILON_N && g.r > 0.0 {
                 let pd = prev_dirs[i];
                 // Angle from the previous direction: continuous, no 2 pi jumps.
-                let delta = atan2(x[0] * pd[1] - x[1] * pd[0], x[0] * pd[0] + x[1] * pd[1]);
+                let delta = atan2_finite(x[0] * pd[1] - x[1] * pd[0], x[0] * pd[0] + x[1] * pd[1]);
                 tilt = prev + delta;
-                let (lo, hi) = g.step_interval(prev, dt);
                 // Past a range end by a turn's worth: the same direction a turn back (only
                 // when that lies in the range; a rounding excess at an end must not send the
                 // tilt to the far end of the window, measured: it left the direction and the
@@ -1071,49 +1155,58 @@ impl ReferenceProblem {
                         tilt += TAU;
                     }
                 }
-                tilt = tilt.max(lo).min(hi);
-                unit = [x[0] / f, x[1] / f];
-            }
-            // Rotor speeds: one speed per group, clamped to each rotor's limits.
-            let mut f_cmd = 0.0;
-            let range = g.rotor_start..g.rotor_start + g.rotor_count;
-            let omega = if g.k_alive > 0.0 {
-                sqrt(f / g.k_alive)
+                if g.tilt == TiltKind::Limited || dt > 0.0 {
+                    let (lo, hi) = g.step_interval(prev, dt);
+                    tilt = tilt.max(lo).min(hi);
+                }
+                let inv = 1.0 / f;
+                prev_dirs[i] = [x[0] * inv, x[1] * inv];
             } else {
-                0.0
-            };
+                // Too little force for a direction: the rotors keep the previous one.
+                exact = false;
+            }
+            tilts[i] = tilt;
+            prev_tilts[i] = tilt;
+            // Rotor speeds: one speed per group, clamped to each rotor's limits.
+            let omega = sqrt(f * g.inv_k_alive);
+            let range = g.rotor_start..g.rotor_start + g.rotor_count;
             let speeds = &mut out.rotor_speeds_rad_s[range.clone()];
-            let failed = &self.rotor_failed[range.clone()];
             let (smin, smax) = (
                 &self.rotor_min[range.clone()],
                 &self.rotor_max[range.clone()],
             );
-            let k = &self.rotor_k[range];
-            for j in 0..speeds
-                .len()
-                .min(failed.len())
-                .min(smin.len())
-                .min(smax.len())
-                .min(k.len())
+            if g.intact
+                && let Some((lo, hi)) = g.uniform_speeds
             {
-                let s = if g.r == 0.0 || failed[j] {
-                    0.0
+                // (Comparisons, not f64::max/min: the speed is finite, no NaN rule needed.)
+                let c = if omega < lo {
+                    lo
+                } else if omega > hi {
+                    hi
                 } else {
-                    omega.max(smin[j]).min(smax[j])
+                    omega
                 };
-                speeds[j] = s;
-                f_cmd += k[j] * s * s;
-            }
-            tilts[i] = tilt;
-            prev_tilts[i] = tilt;
-            prev_dirs[i] = unit;
-            // What the rotors make: f_cmd along the thrust direction.
-            let xc = [unit[0] * f_cmd, unit[1] * f_cmd];
-            let (c0, c1) = (&cols[2 * i], &cols[2 * i + 1]);
-            for k in 0..6 {
-                achieved[k] += c0[k] * xc[0] + c1[k] * xc[1];
+                exact &= c == omega;
+                speeds.fill(c);
+            } else if g.intact {
+                for ((s, &lo), &hi) in speeds.iter_mut().zip(smin).zip(smax) {
+                    let c = omega.max(lo).min(hi);
+                    exact &= c == omega;
+                    *s = c;
+                }
+            } else {
+                exact = false;
+                let failed = &self.rotor_failed[range];
+                for (((s, &lo), &hi), &dead) in speeds.iter_mut().zip(smin).zip(smax).zip(failed) {
+                    *s = if g.r == 0.0 || dead {
+                        0.0
+                    } else {
+                        omega.max(lo).min(hi)
+                    };
+                }
             }
         }
+        let achieved = if exact { *ay } else { self.rotor_wrench(out) };
         let mut unallocated = [0.0; 6];
         for k in 0..6 {
             unallocated[k] = w[k] - achieved[k];
@@ -1131,6 +1224,27 @@ impl ReferenceProblem {
             objective,
             certificate: crate::Certificate::None,
         }
+    }
+
+    /// The wrench the rotor speeds of `out` make along the directions `finish` just stored
+    /// (`f_cmd = sum k_j s_j^2` per group along its thrust direction), N and N m.
+    fn rotor_wrench(&self, out: &AllocationOutput) -> Vec6 {
+        let mut achieved = [0.0; 6];
+        for (i, g) in self.groups[..self.n].iter().enumerate() {
+            let range = g.rotor_start..g.rotor_start + g.rotor_count;
+            let f_cmd: f64 = out.rotor_speeds_rad_s[range.clone()]
+                .iter()
+                .zip(&self.rotor_k[range])
+                .map(|(s, k)| k * s * s)
+                .sum();
+            let unit = self.prev_dir[i];
+            let xc = [unit[0] * f_cmd, unit[1] * f_cmd];
+            let (c0, c1) = (&self.cols_phys[2 * i], &self.cols_phys[2 * i + 1]);
+            for k in 0..6 {
+                achieved[k] += c0[k] * xc[0] + c1[k] * xc[1];
+            }
+        }
+        achieved
     }
 
     /// True when `out` has the sizes of this vehicle.

@@ -1098,9 +1098,7 @@ impl Allocator for Realtime {
         };
         if !active {
             // Fast path: the unconstrained optimum is feasible, hence optimal.
-            let mut info = self
-                .problem
-                .finish(wrench, &self.y, out, Status::Solved, 0, false);
+            let mut info = self.problem.finish_unconstrained(wrench, &self.y, out);
             info.certificate = Certificate::Unconstrained;
             return info;
         }

@@ -169,3 +169,72 @@ fn strategies_by_name() {
         Err(AllocError::GroupOutOfRange { index: 6, count: 6 })
     ));
 }
+
+/// The achieved wrench an allocation reports is what its rotor speeds and tilts make through
+/// the model, whether it comes from `A y` (no rotor at a speed limit) or from the speeds
+/// (some rotor clamped, a rotor failed): hover, moderate and saturated wrenches, with and
+/// without the rate limit, on every vehicle geometry of the tests.
+#[test]
+fn achieved_wrench_is_what_the_rotors_make() {
+    let mut vehicles = vec![Vehicle::bodie2019()];
+    for name in ["quad_tilt_arms", "hexa_fixed_tilt", "octo_tilt_rotor"] {
+        vehicles.push(vehicle(name));
+    }
+    let mut rng = Lcg(29);
+    let mut clamped_calls = 0;
+    for v in &vehicles {
+        for s in [Strategy::Pinv, Strategy::Realtime, Strategy::Clarabel] {
+            for dt in [0.0, v.control_period_s()] {
+                for fault in [None, Some(0)] {
+                    let mut a = build(v, s, dt);
+                    if let Some(r) = fault {
+                        a.set_rotor_failed(0, r, true).unwrap();
+                    }
+                    let mut out = a.new_output();
+                    for k in 0..60 {
+                        let scale = [0.5, 8.0, 40.0, 150.0][k % 4];
+                        let w = random_wrench(v, scale, &mut rng);
+                        let info = a.allocate(&w, &mut out);
+                        let made = v
+                            .body_wrench(&out.rotor_speeds_rad_s, &out.tilt_angles_rad)
+                            .unwrap();
+                        let made = [
+                            made.force.x,
+                            made.force.y,
+                            made.force.z,
+                            made.torque.x,
+                            made.torque.y,
+                            made.torque.z,
+                        ];
+                        let err = max_abs_diff(&info.achieved_wrench, &made);
+                        let size = made.iter().fold(1.0_f64, |m, x| m.max(x.abs()));
+                        assert!(
+                            err <= 1e-9 * size,
+                            "{} on {}, dt {dt}, fault {fault:?}: achieved {:?}, rotors make \
+                             {made:?}",
+                            s.name(),
+                            v.name,
+                            info.achieved_wrench
+                        );
+                        let unallocated: Vec<f64> =
+                            (0..6).map(|j| w[j] - info.achieved_wrench[j]).collect();
+                        assert_eq!(unallocated, info.unallocated_wrench.to_vec());
+                        if out
+                            .rotor_speeds_rad_s
+                            .iter()
+                            .zip(v.arms.iter().flat_map(|a| a.rotors.iter()))
+                            .any(|(&s, r)| s == r.speed_min_rad_s || s == r.speed_max_rad_s)
+                        {
+                            clamped_calls += 1;
+                        }
+                    }
+                }
+            }
+        }
+    }
+    // Both read-outs were exercised.
+    assert!(
+        clamped_calls > 100,
+        "only {clamped_calls} calls clamped a rotor"
+    );
+}
