@@ -21,7 +21,7 @@ const KFIX: usize = 12;
 /// The reduced gradient a solved restricted problem leaves, relative to the gradient's
 /// largest component (the tests' KKT tolerance is 1e-6; Newton's last step takes it from
 /// about 1e-6 to the rounding level, so this costs at most one step).
-const KKT_REL: f64 = 1e-10;
+const KKT_REL: f64 = 1e-8;
 use crate::problem::{GroupSet, ReferenceProblem, SetKind};
 use alloc::vec;
 use alloc::vec::Vec;
@@ -100,6 +100,20 @@ fn dot(a: [f64; 2], b: [f64; 2]) -> f64 {
     a[0] * b[0] + a[1] * b[1]
 }
 
+/// The largest `|x|` of a slice (plain comparisons: the values are finite here, and
+/// `f64::max`'s NaN rule costs several instructions per element in these hot loops).
+#[inline]
+fn max_abs(xs: &[f64]) -> f64 {
+    let mut m = 0.0;
+    for x in xs {
+        let a = x.abs();
+        if a > m {
+            m = a;
+        }
+    }
+    m
+}
+
 /// The mode of a feasible point (boundary pieces within `1e-12 r`).
 pub(crate) fn classify(set: &GroupSet, y: [f64; 2]) -> PMode {
     let tol = 1e-12 * set.r;
@@ -169,14 +183,13 @@ pub(crate) struct Primal {
     pinned: Vec<bool>,
     y_try: Vec<f64>,
     grad: Vec<[f64; 2]>,
-    /// Variables: group, and the 2-vector `J` column.
-    var_group: Vec<usize>,
-    var_dir: Vec<[f64; 2]>,
-    bcol: Vec<Vec6>,
-    wbcol: Vec<Vec6>,
+    /// Variables per group: count (0, 1 or 2), their `J` columns (2-vectors) and the index of
+    /// the first in the restricted problem.
+    var_count: Vec<usize>,
+    var_dirs: Vec<[[f64; 2]; 2]>,
+    var_offset: Vec<usize>,
     step: Vec<f64>,
     mat: Vec<f64>,
-    mat_copy: Vec<f64>,
     rhs: Vec<f64>,
     /// Step per group in `y` coordinates (free: the 2-vector; arc: `s tau`; line: `dt d`).
     dy: Vec<[f64; 2]>,
@@ -194,13 +207,11 @@ impl Primal {
             pinned: vec![false; n],
             y_try: vec![0.0; 2 * n],
             grad: vec![[0.0; 2]; n],
-            var_group: vec![0; k],
-            var_dir: vec![[0.0; 2]; k],
-            bcol: vec![[0.0; 6]; k],
-            wbcol: vec![[0.0; 6]; k],
+            var_count: vec![0; n],
+            var_dirs: vec![[[0.0; 2]; 2]; n],
+            var_offset: vec![0; n],
             step: vec![0.0; k],
             mat: vec![0.0; k * k],
-            mat_copy: vec![0.0; k * k],
             rhs: vec![0.0; k],
             dy: vec![[0.0; 2]; n],
         }
@@ -330,6 +341,7 @@ impl Primal {
         tol_abs: f64,
         tol_rel: f64,
         g_blocks: &[Mat6],
+        gram: &[[f64; 4]],
     ) -> (PrimalOutcome, u32) {
         let n = p.group_count();
         for i in 0..n {
@@ -344,40 +356,47 @@ impl Primal {
         let mut after_step = false;
         loop {
             self.gradients(p, &wr);
-            // Variables, their columns B = A J (and W B), and the reduced gradient.
+            // Variables per group (their J columns) and the reduced gradient `-J^T grad F`.
+            // The reduced gradient comes first: at a KKT-tight point reached by a Newton step
+            // the certificate is tried before another factorization (its bound includes any
+            // wrong-sign multiplier, so it holds only when no release is due).
             let mut k = 0;
-            for i in 0..n {
-                let set = p.set(i);
-                let y = [self.y[2 * i], self.y[2 * i + 1]];
-                let mut add = |d: [f64; 2]| {
-                    self.var_group[k] = i;
-                    self.var_dir[k] = d;
-                    k += 1;
-                };
-                match self.mode[i] {
-                    PMode::Free => {
-                        add([1.0, 0.0]);
-                        add([0.0, 1.0]);
+            {
+                let (sets, y, grad) = (&p.sets[..n], &self.y[..2 * n], &self.grad[..n]);
+                let (mode, count) = (&self.mode[..n], &mut self.var_count[..n]);
+                let (dirs, offset) = (&mut self.var_dirs[..n], &mut self.var_offset[..n]);
+                let rhs = &mut self.rhs[..2 * n];
+                for i in 0..n {
+                    let set = &sets[i];
+                    let g = grad[i];
+                    offset[i] = k;
+                    match mode[i] {
+                        PMode::Free => {
+                            count[i] = 2;
+                            dirs[i] = [[1.0, 0.0], [0.0, 1.0]];
+                            rhs[k] = -g[0];
+                            rhs[k + 1] = -g[1];
+                            k += 2;
+                        }
+                        PMode::Arc | PMode::Line { .. } => {
+                            let d = if let PMode::Line { hi } = mode[i] {
+                                edge_of(set, hi).0
+                            } else {
+                                let inv = 1.0 / set.r;
+                                [y[2 * i + 1] * inv, -y[2 * i] * inv]
+                            };
+                            count[i] = 1;
+                            dirs[i] = [d, [0.0; 2]];
+                            rhs[k] = -dot(d, g);
+                            k += 1;
+                        }
+                        PMode::Corner { .. } | PMode::Apex => count[i] = 0,
                     }
-                    PMode::Arc => add([y[1] / set.r, -y[0] / set.r]),
-                    PMode::Line { hi } => add(edge_of(set, hi).0),
-                    PMode::Corner { .. } | PMode::Apex => {}
                 }
             }
-            // The reduced gradient first: at a KKT-tight point reached by a Newton step the
-            // certificate is tried before another factorization (its bound includes any
-            // wrong-sign multiplier, so it holds only when no release is due).
-            for v in 0..k {
-                self.rhs[v] = -dot(self.var_dir[v], self.grad[self.var_group[v]]);
-            }
             let tol = tol_abs + tol_rel * f.abs();
-            let mut reduced = 0.0_f64;
-            for v in 0..k {
-                reduced = reduced.max(self.rhs[v].abs());
-            }
-            let scale = self.grad[..n]
-                .iter()
-                .fold(0.0_f64, |m, g| m.max(g[0].abs()).max(g[1].abs()));
+            let reduced = max_abs(&self.rhs[..k]);
+            let scale = max_abs(self.grad[..n].as_flattened());
             let kkt_tight = reduced <= KKT_REL * scale;
             if kkt_tight && after_step && self.gap_bound(p, g_blocks) <= tol {
                 return (PrimalOutcome::Certified, iterations);
@@ -385,34 +404,20 @@ impl Primal {
             after_step = false;
             let mut dec = 0.0;
             if k > 0 {
-                for v in 0..k {
-                    let i = self.var_group[v];
-                    let d = self.var_dir[v];
-                    let c0 = &p.cols[2 * i];
-                    let c1 = &p.cols[2 * i + 1];
-                    let mut b = [0.0; 6];
-                    let mut wb = [0.0; 6];
-                    for j in 0..6 {
-                        b[j] = c0[j] * d[0] + c1[j] * d[1];
-                        wb[j] = p.w[j] * b[j];
-                    }
-                    self.bcol[v] = b;
-                    self.wbcol[v] = wb;
-                }
                 // One compiled size per variable count: fixed bounds, no padding work.
                 let solved = match k {
-                    1 => self.newton_fixed::<1>(p, k),
-                    2 => self.newton_fixed::<2>(p, k),
-                    3 => self.newton_fixed::<3>(p, k),
-                    4 => self.newton_fixed::<4>(p, k),
-                    5 => self.newton_fixed::<5>(p, k),
-                    6 => self.newton_fixed::<6>(p, k),
-                    7 => self.newton_fixed::<7>(p, k),
-                    8 => self.newton_fixed::<8>(p, k),
-                    9 => self.newton_fixed::<9>(p, k),
-                    10 => self.newton_fixed::<10>(p, k),
-                    11 => self.newton_fixed::<11>(p, k),
-                    12 => self.newton_fixed::<KFIX>(p, k),
+                    1 => self.newton_fixed::<1>(n, gram, k),
+                    2 => self.newton_fixed::<2>(n, gram, k),
+                    3 => self.newton_fixed::<3>(n, gram, k),
+                    4 => self.newton_fixed::<4>(n, gram, k),
+                    5 => self.newton_fixed::<5>(n, gram, k),
+                    6 => self.newton_fixed::<6>(n, gram, k),
+                    7 => self.newton_fixed::<7>(n, gram, k),
+                    8 => self.newton_fixed::<8>(n, gram, k),
+                    9 => self.newton_fixed::<9>(n, gram, k),
+                    10 => self.newton_fixed::<10>(n, gram, k),
+                    11 => self.newton_fixed::<11>(n, gram, k),
+                    12 => self.newton_fixed::<KFIX>(n, gram, k),
                     _ => None,
                 };
                 if let Some(ok) = solved {
@@ -421,17 +426,10 @@ impl Primal {
                     }
                 } else {
                     let mut mat = core::mem::take(&mut self.mat);
-                    self.assemble(p, k, |a, b, h| mat[a * k + b] = h);
-                    self.mat_copy[..k * k].copy_from_slice(&mat[..k * k]);
-                    for a in 0..k {
-                        mat[a * k + a] += self.arc_curvature(a, false);
-                    }
+                    self.assemble(n, gram, &mut mat[..k * k], k, false);
                     let mut ok = cholesky_in_place(&mut mat[..k * k], k);
                     if !ok {
-                        mat[..k * k].copy_from_slice(&self.mat_copy[..k * k]);
-                        for a in 0..k {
-                            mat[a * k + a] += self.arc_curvature(a, true);
-                        }
+                        self.assemble(n, gram, &mut mat[..k * k], k, true);
                         ok = cholesky_in_place(&mut mat[..k * k], k);
                     }
                     if ok {
@@ -470,14 +468,17 @@ impl Primal {
             }
             iterations += 1;
             // Step per group, and the largest step before a new constraint blocks it.
-            for i in 0..n {
-                self.dy[i] = [0.0; 2];
-            }
-            for v in 0..k {
-                let i = self.var_group[v];
-                let d = self.var_dir[v];
-                self.dy[i][0] += d[0] * self.step[v];
-                self.dy[i][1] += d[1] * self.step[v];
+            {
+                let (count, dirs) = (&self.var_count[..n], &self.var_dirs[..n]);
+                let (offset, dy, step) = (&self.var_offset[..n], &mut self.dy[..n], &self.step);
+                for i in 0..n {
+                    let o = offset[i];
+                    dy[i] = match count[i] {
+                        2 => [step[o], step[o + 1]],
+                        1 => [dirs[i][0][0] * step[o], dirs[i][0][1] * step[o]],
+                        _ => [0.0; 2],
+                    };
+                }
             }
             let mut alpha_max = 1.0;
             let mut block: Option<(usize, PMode)> = None;
@@ -726,27 +727,58 @@ impl Primal {
         0.5 * (first - second).max(0.0) + rounding
     }
 
-    /// Calls `put(a, b, H_ab)` for the lower triangle of `B^T W B + lambda J^T J` over the
-    /// `k` variables (the arcs' curvature is added by the caller).
-    #[inline]
-    fn assemble(&self, p: &ReferenceProblem, k: usize, mut put: impl FnMut(usize, usize, f64)) {
-        let (groups, dirs) = (&self.var_group[..k], &self.var_dir[..k]);
-        let (bcol, wbcol) = (&self.bcol[..k], &self.wbcol[..k]);
-        for a in 0..k {
-            let ia = groups[a];
-            let wa = &wbcol[a];
-            for b in 0..=a {
-                let bb = &bcol[b];
-                let mut h = wa[0] * bb[0]
-                    + wa[1] * bb[1]
-                    + wa[2] * bb[2]
-                    + wa[3] * bb[3]
-                    + wa[4] * bb[4]
-                    + wa[5] * bb[5];
-                if groups[b] == ia {
-                    h += p.lambda * dot(dirs[a], dirs[b]);
+    /// Writes the lower triangle of the restricted Hessian `J^T (A^T W A + lambda I) J +
+    /// diag(mu_arc)` into `m` (row-major, leading dimension `ld`), group pair by group pair
+    /// from the Gram blocks `gram[i n + j] = A_i^T W A_j (+ lambda I on the diagonal)`
+    /// (row-major 2 x 2). The arc curvature is the multiplier `mu_i` (the Riemannian Hessian's
+    /// term), clamped at 0 when `clamp` (the fallback when it makes the system indefinite).
+    fn assemble(&self, n: usize, gram: &[[f64; 4]], m: &mut [f64], ld: usize, clamp: bool) {
+        let (count, dirs, offset) = (
+            &self.var_count[..n],
+            &self.var_dirs[..n],
+            &self.var_offset[..n],
+        );
+        let mode = &self.mode[..n];
+        let mu = &self.mu[..n];
+        for i in 0..n {
+            let (mi, oi) = (count[i], offset[i]);
+            if mi == 0 {
+                continue;
+            }
+            let di = dirs[i][0];
+            let row_blocks = &gram[i * n..i * n + i + 1];
+            for (j, g) in row_blocks.iter().enumerate() {
+                let (mj, oj) = (count[j], offset[j]);
+                // Straight-line per shape: a free group's columns are the unit vectors, so its
+                // entries are the block's own.
+                match (mi, mj) {
+                    (1, 1) => {
+                        let dj = dirs[j][0];
+                        let u = [di[0] * g[0] + di[1] * g[2], di[0] * g[1] + di[1] * g[3]];
+                        m[oi * ld + oj] = u[0] * dj[0] + u[1] * dj[1];
+                    }
+                    (1, 2) => {
+                        m[oi * ld + oj] = di[0] * g[0] + di[1] * g[2];
+                        m[oi * ld + oj + 1] = di[0] * g[1] + di[1] * g[3];
+                    }
+                    (2, 1) => {
+                        let dj = dirs[j][0];
+                        m[oi * ld + oj] = g[0] * dj[0] + g[1] * dj[1];
+                        m[(oi + 1) * ld + oj] = g[2] * dj[0] + g[3] * dj[1];
+                    }
+                    (2, 2) => {
+                        m[oi * ld + oj] = g[0];
+                        m[(oi + 1) * ld + oj] = g[2];
+                        if j != i {
+                            m[oi * ld + oj + 1] = g[1];
+                        }
+                        m[(oi + 1) * ld + oj + 1] = g[3];
+                    }
+                    _ => {}
                 }
-                put(a, b, h);
+            }
+            if mode[i] == PMode::Arc {
+                m[oi * ld + oi] += if clamp { mu[i].max(0.0) } else { mu[i] };
             }
         }
     }
@@ -754,42 +786,27 @@ impl Primal {
     /// The Newton step into `step` for exactly `N = k` variables (a compiled size each); the
     /// arc curvature with the true multipliers, clamped if that is indefinite. `Some(false)`
     /// when neither factors, `None` when `k != N`.
-    fn newton_fixed<const N: usize>(&mut self, p: &ReferenceProblem, k: usize) -> Option<bool> {
+    fn newton_fixed<const N: usize>(
+        &mut self,
+        n: usize,
+        gram: &[[f64; 4]],
+        k: usize,
+    ) -> Option<bool> {
         if k != N {
             return None;
         }
         let mut m = [[0.0; N]; N];
         for clamp in [false, true] {
-            self.assemble(p, k, |a, b, h| m[a][b] = h);
-            for a in 0..N {
-                m[a][a] += self.arc_curvature(a, clamp);
-            }
+            self.assemble(n, gram, m.as_flattened_mut(), N, clamp);
             if cholesky_padded(&mut m) {
                 let mut x = [0.0; N];
-                x[..k].copy_from_slice(&self.rhs[..k]);
+                x.copy_from_slice(&self.rhs[..N]);
                 cholesky_padded_solve(&m, &mut x);
-                self.step[..k].copy_from_slice(&x[..k]);
+                self.step[..N].copy_from_slice(&x);
                 return Some(true);
             }
         }
         Some(false)
-    }
-
-    /// The arc curvature on the diagonal of variable `a`: the multiplier (the Riemannian
-    /// Hessian's term), clamped at 0 when `clamp` (the fallback when it makes the system
-    /// indefinite); 0 off the arcs.
-    #[inline]
-    fn arc_curvature(&self, a: usize, clamp: bool) -> f64 {
-        let i = self.var_group[a];
-        if self.mode[i] == PMode::Arc {
-            if clamp {
-                self.mu[i].max(0.0)
-            } else {
-                self.mu[i]
-            }
-        } else {
-            0.0
-        }
     }
 
     /// `y_try = retraction of y + alpha dy` per mode.

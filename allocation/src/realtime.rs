@@ -86,6 +86,9 @@ pub struct Realtime {
     revision: u64,
     /// `A_i A_i^T` per group (lower triangles), for free groups.
     g_blocks: Vec<Mat6>,
+    /// The Hessian `A^T W A + lambda I` in 2 x 2 blocks, `gram[i n + j] = A_i^T W A_j`
+    /// (row-major, `lambda I` added on the diagonal), for the primal method.
+    gram: Vec<[f64; 4]>,
     /// This step's restriction per group: mode, the line's direction and its column `A_i d`,
     /// and `G_i = A_i Q_i Q_i^T A_i^T`.
     mode: Vec<Mode>,
@@ -242,6 +245,25 @@ impl Realtime {
             *gb = Mat6::zero();
             gb.add_outer(&self.problem.cols[2 * i], 1.0);
             gb.add_outer(&self.problem.cols[2 * i + 1], 1.0);
+        }
+        let p = &self.problem;
+        let n = p.group_count();
+        for i in 0..n {
+            for j in 0..n {
+                let mut g = [0.0; 4];
+                for (r, c) in [(0, 0), (0, 1), (1, 0), (1, 1)] {
+                    let (ci, cj) = (&p.cols[2 * i + r], &p.cols[2 * j + c]);
+                    let mut h = 0.0;
+                    for k in 0..6 {
+                        h += ci[k] * p.w[k] * cj[k];
+                    }
+                    if i == j && r == c {
+                        h += p.lambda;
+                    }
+                    g[2 * r + c] = h;
+                }
+                self.gram[i * n + j] = g;
+            }
         }
         self.have_prev = false;
         self.revision = self.problem.revision;
@@ -619,6 +641,7 @@ impl Realtime {
             self.tol_abs,
             self.tol_rel,
             &self.g_blocks,
+            &self.gram,
         );
         if self.primal_certified(outcome, w) {
             self.y.copy_from_slice(&self.primal.y);
@@ -701,6 +724,7 @@ impl Realtime {
             self.tol_abs,
             self.tol_rel,
             &self.g_blocks,
+            &self.gram,
         );
         iterations += it;
         let mut certificate = Certificate::ObjectiveBound;
@@ -1044,6 +1068,7 @@ impl Allocator for Realtime {
             problem,
             revision: 0,
             g_blocks: vec![Mat6::zero(); n],
+            gram: vec![[0.0; 4]; n * n],
             mode: vec![Mode::Free; n],
             line_dir: vec![[0.0; 2]; n],
             line_col: vec![[0.0; 6]; n],
