@@ -28,6 +28,8 @@ const KKT_REL: f64 = 1e-8;
 /// the gradient's scale, the run hands over to the dual fallback (on 20,000 random saturated
 /// wrenches: the 99th percentile of steps went from 34 to 16, the mean from 7.4 to 7.1).
 const SLOW_STEPS: u32 = 3;
+/// A blocking step at most this fraction of the Newton step counts as blocked at once.
+const ALPHA_AT_ONCE: f64 = 1e-12;
 /// The decrement, relative to F, below which the steepest wrong-sign arc is released before
 /// the restricted problem is solved (a group the start clipped onto its arc whose optimum is
 /// inside; waiting for the full solution cost about five Newton steps each, measured).
@@ -205,6 +207,8 @@ pub(crate) struct Primal {
     rhs: Vec<f64>,
     /// Step per group in `y` coordinates (free: the 2-vector; arc: `s tau`; line: `dt d`).
     dy: Vec<[f64; 2]>,
+    /// Per group, the step at which the Newton step first leaves its piece, and the mode there.
+    group_block: Vec<(f64, PMode)>,
 }
 
 impl Primal {
@@ -226,6 +230,7 @@ impl Primal {
             mat: vec![0.0; k * k],
             rhs: vec![0.0; k],
             dy: vec![[0.0; 2]; n],
+            group_block: vec![(f64::INFINITY, PMode::Free); n],
         }
     }
 
@@ -539,7 +544,12 @@ impl Primal {
                 let set = p.set(i);
                 let y = [self.y[2 * i], self.y[2 * i + 1]];
                 let dy = self.dy[i];
+                let own = &mut self.group_block[i];
+                *own = (f64::INFINITY, self.mode[i]);
                 let mut consider = |a: f64, m: PMode, alpha_max: &mut f64| {
+                    if a >= 0.0 && a < own.0 {
+                        *own = (a, m);
+                    }
                     if a >= 0.0 && a < *alpha_max {
                         *alpha_max = a;
                         block = Some((i, m));
@@ -595,14 +605,24 @@ impl Primal {
                     PMode::Corner { .. } | PMode::Apex => {}
                 }
             }
-            // Blocked at once (a group on a boundary moving out): take the constraint.
-            if alpha_max <= 0.0
-                && let Some((i, m)) = block
-            {
-                if self.released[i] {
-                    self.pinned[i] = true;
+            // Blocked at once (a group on a boundary moving out, or a rounding hair from it:
+            // a step of 1e-17 of the Newton step was measured, whose line search then found
+            // no decrease and stopped the run short of optimal): take the constraint.
+            if alpha_max <= ALPHA_AT_ONCE && block.is_some() {
+                // Every group blocked at once takes its constraint in this one step (one by
+                // one, each cost a factorization: measured, seven in a row on the eight-group
+                // vehicle after a release of several groups).
+                for i in 0..n {
+                    let (a, m) = self.group_block[i];
+                    if a <= ALPHA_AT_ONCE {
+                        if self.released[i] {
+                            self.pinned[i] = true;
+                        }
+                        self.mode[i] = m;
+                        self.snap(p, i);
+                    }
                 }
-                (f, wr) = self.settle(p, w, i, m);
+                (f, wr) = Self::objective(p, &self.y, w);
                 continue;
             }
             // A constraint blocks the step: first try the whole step projected onto the sets
@@ -618,6 +638,9 @@ impl Primal {
                     for i in 0..n {
                         self.mode[i] = classify(p.set(i), [self.y[2 * i], self.y[2 * i + 1]]);
                     }
+                    // F decreased: the point a pin guarded against returning to is left.
+                    self.released[..n].fill(false);
+                    self.pinned[..n].fill(false);
                     continue;
                 }
             }
@@ -649,6 +672,7 @@ impl Primal {
                     wr = wt;
                     accepted = true;
                     self.released[..n].fill(false);
+                    self.pinned[..n].fill(false);
                     break;
                 }
                 alpha *= 0.5;
@@ -751,7 +775,12 @@ impl Primal {
             if matches!(mode, PMode::Arc | PMode::Corner { .. }) {
                 rounding += 0.5 * mu * (dot(y, y) - r * r).abs();
             }
-            if let PMode::Line { hi } | PMode::Corner { hi } = mode {
+            // An active edge's rounding (a ray's edge `t >= 0` is not active on its line or
+            // at its far end; the ray's own line is exact in solver coordinates: measured, this
+            // term read |g . c| t there and no ray vehicle's call was certified by it).
+            if let PMode::Line { hi } | PMode::Corner { hi } = mode
+                && set.kind != SetKind::Ray
+            {
                 let (_, n) = edge_of(set, hi);
                 rounding += (dot(g, n) * dot(n, y)).abs();
             }

@@ -88,3 +88,64 @@ fn the_cap_is_the_documented_sum() {
     let rt = Realtime::new(&Vehicle::bodie2019(), &AllocatorSettings::default()).unwrap();
     assert_eq!(rt.iteration_cap(), 4 * 6 + 8 + 10 + 2 * 60 + 10 + 4);
 }
+
+/// The primal method itself certifies nearly every call, with and without the rate limit,
+/// on every geometry: the dual and barrier fallbacks are for rare near-degenerate problems.
+/// (Each bound failed before its fix: a ray's line counted as an active edge in the
+/// certificate's rounding term, so no call of the fixed-tilt vehicle was certified by the
+/// primal bound; an anti-cycling pin never cleared and a step blocked a rounding hair from
+/// its start sent 14% of rate-limited calls on the paper's vehicle to the barrier.)
+#[test]
+fn the_primal_method_certifies_nearly_every_call() {
+    // (vehicle, dt > 0, most fallback certificates allowed, most barrier ones), of 1500 calls.
+    // Measured at this commit: 0/0, 3/0, 0/0, 0/0, 0/0, 9/9, 8/1, 39/29; before the fixes:
+    // 0/0, 305/149, 1284/49, 1284/49, 35/26, 10/10, 32/25, 601/456. The last three are the
+    // method's weakness left: near-degenerate problems (attainable wrenches whose optimum
+    // rests on lambda with some group at a limit) on the four- and eight-group vehicles.
+    let cases = [
+        ("bodie2019", false, 5, 2),
+        ("bodie2019", true, 15, 3),
+        ("hexa_fixed_tilt", false, 0, 0),
+        ("hexa_fixed_tilt", true, 0, 0),
+        ("quad_tilt_arms", true, 15, 3),
+        ("quad_tilt_arms", false, 20, 15),
+        ("octo_tilt_rotor", false, 20, 5),
+        ("octo_tilt_rotor", true, 60, 45),
+    ];
+    for (name, rate_limited, max_fallback, max_barrier) in cases {
+        let v = if name == "bodie2019" {
+            Vehicle::bodie2019()
+        } else {
+            vehicle(name)
+        };
+        let settings = AllocatorSettings {
+            dt_s: if rate_limited {
+                v.control_period_s()
+            } else {
+                0.0
+            },
+            ..AllocatorSettings::default()
+        };
+        let mut rt = Realtime::new(&v, &settings).unwrap();
+        let mut out = rt.new_output();
+        let mut rng = Lcg(0xce27);
+        let (mut fallback, mut barrier) = (0, 0);
+        for k in 0..1500 {
+            let w = random_wrench(&v, [10.0, 40.0, 150.0][k % 3], &mut rng);
+            let info = rt.allocate(&w, &mut out);
+            match info.certificate {
+                Certificate::DualGap | Certificate::Unconstrained => {}
+                Certificate::Barrier => {
+                    fallback += 1;
+                    barrier += 1;
+                }
+                _ => fallback += 1,
+            }
+        }
+        assert!(
+            fallback <= max_fallback && barrier <= max_barrier,
+            "{name}, rate limit {rate_limited}: {fallback} fallback certificates ({barrier} \
+             barrier) in 1500 calls"
+        );
+    }
+}
