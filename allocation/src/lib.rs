@@ -529,4 +529,18 @@ impl Allocator for AnyAllocator {
     fn problem_mut(&mut self) -> &mut ReferenceProblem {
         each!(self, a => a.problem_mut())
     }
+    fn set_group_failed(&mut self, group: usize, failed: bool) -> Result<(), AllocError> {
+        each!(self, a => a.set_group_failed(group, failed))
+    }
+    fn set_rotor_failed(
+        &mut self,
+        group: usize,
+        rotor: usize,
+        failed: bool,
+    ) -> Result<(), AllocError> {
+        each!(self, a => a.set_rotor_failed(group, rotor, failed))
+    }
+    fn reset(&mut self, tilts_rad: &[f64]) -> Result<(), AllocError> {
+        each!(self, a => a.reset(tilts_rad))
+    }
 }

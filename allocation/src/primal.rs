@@ -56,6 +56,14 @@ pub(crate) enum PMode {
     Apex,
 }
 
+/// The vehicle's precomputed blocks a run reads: `A_i A_i^T` per group (the certificate's
+/// Woodbury form) and the Gram blocks of `A^T W A + lambda I` (the Newton system).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Blocks<'a> {
+    pub(crate) g_blocks: &'a [Mat6],
+    pub(crate) gram: &'a [[f64; 4]],
+}
+
 /// Result of a run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub(crate) enum PrimalOutcome {
@@ -383,9 +391,9 @@ impl Primal {
         max_it: u32,
         tol_abs: f64,
         tol_rel: f64,
-        g_blocks: &[Mat6],
-        gram: &[[f64; 4]],
+        blocks: Blocks<'_>,
     ) -> (PrimalOutcome, u32) {
+        let Blocks { g_blocks, gram } = blocks;
         let n = p.group_count();
         for i in 0..n {
             self.mode[i] = classify(p.set(i), [self.y[2 * i], self.y[2 * i + 1]]);

@@ -16,7 +16,7 @@
 //! with the best point found and flagged [`Status::MaxIterations`].
 
 use crate::linalg::{Chol6, Mat6, Vec6, cholesky_in_place, cholesky_solve_in_place};
-use crate::primal::{PMode, Primal, PrimalOutcome, apex_multipliers, edge_of, half_plane};
+use crate::primal::{Blocks, PMode, Primal, PrimalOutcome, apex_multipliers, edge_of, half_plane};
 use crate::problem::{GroupSet, ReferenceProblem, SetKind};
 use crate::{
     AllocError, AllocationInfo, AllocationOutput, Allocator, AllocatorSettings, Certificate, Status,
@@ -640,8 +640,10 @@ impl Realtime {
             self.primal_iterations,
             self.tol_abs,
             self.tol_rel,
-            &self.g_blocks,
-            &self.gram,
+            Blocks {
+                g_blocks: &self.g_blocks,
+                gram: &self.gram,
+            },
         );
         if self.primal_certified(outcome, w) {
             self.y.copy_from_slice(&self.primal.y);
@@ -723,8 +725,10 @@ impl Realtime {
             PRIMAL_POLISH,
             self.tol_abs,
             self.tol_rel,
-            &self.g_blocks,
-            &self.gram,
+            Blocks {
+                g_blocks: &self.g_blocks,
+                gram: &self.gram,
+            },
         );
         iterations += it;
         let mut certificate = Certificate::ObjectiveBound;
@@ -1149,5 +1153,13 @@ impl Allocator for Realtime {
 
     fn problem_mut(&mut self) -> &mut ReferenceProblem {
         &mut self.problem
+    }
+
+    /// Sets the servo positions and forgets the warm start: the next call starts cold, as the
+    /// first one does.
+    fn reset(&mut self, tilts_rad: &[f64]) -> Result<(), AllocError> {
+        self.problem.reset(tilts_rad)?;
+        self.have_prev = false;
+        Ok(())
     }
 }

@@ -238,3 +238,23 @@ fn achieved_wrench_is_what_the_rotors_make() {
         "only {clamped_calls} calls clamped a rotor"
     );
 }
+
+/// `reset` starts `realtime` over: the warm start from the previous solution is dropped, so a
+/// call after a reset takes the steps of the first call on the same problem (the benchmark's
+/// worst-case replay relies on it).
+#[test]
+fn realtime_reset_forgets_the_warm_start() {
+    let v = Vehicle::bodie2019();
+    let mut a = build(&v, Strategy::Realtime, 0.0);
+    let mut out = a.new_output();
+    let w = [90.0, -60.0, v.weight_n() + 40.0, 6.0, -4.0, 3.0];
+    let tilts = a.problem().tilts_rad().to_vec();
+    let cold = a.allocate(&w, &mut out);
+    assert!(cold.active && cold.iterations >= 3, "{cold:?}");
+    let warm = a.allocate(&w, &mut out);
+    assert!(warm.iterations < cold.iterations, "{warm:?} vs {cold:?}");
+    a.reset(&tilts).unwrap();
+    let again = a.allocate(&w, &mut out);
+    assert_eq!(again.iterations, cold.iterations);
+    assert_eq!(again.objective.to_bits(), cold.objective.to_bits());
+}

@@ -131,9 +131,13 @@ fn bench_json_has_the_contract_fields() {
             "p99_active_us",
             "worst_objective_gap",
             "max_constraint_violation_n",
+            "worst_case_us",
+            "worst_case_iterations",
         ] {
             assert!(r[f].is_number(), "{}: {f} missing in {r}", r["name"]);
         }
+        let worst = r["worst_case_us"].as_f64().unwrap();
+        assert!(worst > 0.0 && worst.is_finite(), "{r}");
         assert!(r["max_constraint_violation_n"].as_f64().unwrap() <= 1e-6);
     }
     let rt = rows.iter().find(|r| r["name"] == "realtime").unwrap();

@@ -49,6 +49,24 @@ pub struct Row {
     p99_active_us: f64,
     worst_objective_gap: f64,
     max_constraint_violation_n: f64,
+    /// The hardest calls replayed: the slowest median time, us, over `REPLAY_CALLS` calls with
+    /// the most iterations, each rerun `REPLAY_RUNS` times from the same previous tilts (a
+    /// robust worst case: `max_us` also catches the scheduler).
+    worst_case_us: f64,
+    /// The iterations of that replayed call.
+    worst_case_iterations: u32,
+}
+
+/// Calls with the most iterations kept for the worst-case replay, and the reruns of each.
+const REPLAY_CALLS: usize = 8;
+const REPLAY_RUNS: usize = 41;
+
+/// One of the hardest calls: iterations, sequence, previous tilts, wrench.
+struct Hard {
+    iterations: u32,
+    dt_s: f64,
+    tilts: Vec<f64>,
+    wrench: [f64; 6],
 }
 
 /// splitmix64: a small, seeded, portable generator.
@@ -152,6 +170,7 @@ pub fn bench_strategy(
     let mut calls = 0usize;
     let mut worst_gap = f64::NEG_INFINITY;
     let mut worst_violation = 0.0_f64;
+    let mut hardest: Vec<Hard> = Vec::with_capacity(REPLAY_CALLS + 1);
     for seq in seqs {
         let settings = AllocatorSettings {
             dt_s: seq.dt_s,
@@ -171,12 +190,24 @@ pub fn bench_strategy(
         for k in 0..per_seq {
             let w = &seq.wrenches[k % seq.wrenches.len()];
             let sample = k % every == 0;
-            if sample {
-                prev_tilts.copy_from_slice(alloc.problem().tilts_rad());
-            }
+            prev_tilts.copy_from_slice(alloc.problem().tilts_rad());
             let t0 = Instant::now();
             let info = alloc.allocate(w, &mut out);
             let dt = t0.elapsed().as_secs_f64() * 1e6;
+            if hardest.len() < REPLAY_CALLS
+                || hardest
+                    .last()
+                    .is_some_and(|h| info.iterations > h.iterations)
+            {
+                hardest.push(Hard {
+                    iterations: info.iterations,
+                    dt_s: seq.dt_s,
+                    tilts: prev_tilts.clone(),
+                    wrench: *w,
+                });
+                hardest.sort_by_key(|h| core::cmp::Reverse(h.iterations));
+                hardest.truncate(REPLAY_CALLS);
+            }
             times.push(dt);
             if info.active {
                 active_times.push(dt);
@@ -200,6 +231,7 @@ pub fn bench_strategy(
             }
         }
     }
+    let (worst_case_us, worst_case_iterations) = replay(v, strategy, &hardest)?;
     times.sort_by(f64::total_cmp);
     active_times.sort_by(f64::total_cmp);
     Ok(Row {
@@ -216,7 +248,38 @@ pub fn bench_strategy(
         p99_active_us: percentile(&active_times, 0.99),
         worst_objective_gap: worst_gap,
         max_constraint_violation_n: worst_violation,
+        worst_case_us,
+        worst_case_iterations,
     })
+}
+
+/// Reruns each hard call `REPLAY_RUNS` times on a fresh allocator reset to its previous
+/// tilts; returns the slowest median, us, and that call's iterations.
+fn replay(v: &Vehicle, strategy: Strategy, hardest: &[Hard]) -> Result<(f64, u32)> {
+    let mut worst = (0.0, 0);
+    for h in hardest {
+        let settings = AllocatorSettings {
+            dt_s: h.dt_s,
+            ..AllocatorSettings::default()
+        };
+        let mut alloc = strategy.build(v, &settings)?;
+        let mut out = alloc.new_output();
+        let mut times = Vec::with_capacity(REPLAY_RUNS);
+        let mut iterations = 0;
+        for _ in 0..REPLAY_RUNS {
+            alloc.reset(&h.tilts).context("replay reset")?;
+            let t0 = Instant::now();
+            let info = alloc.allocate(&h.wrench, &mut out);
+            times.push(t0.elapsed().as_secs_f64() * 1e6);
+            iterations = info.iterations;
+        }
+        times.sort_by(f64::total_cmp);
+        let median = times[REPLAY_RUNS / 2];
+        if median > worst.0 {
+            worst = (median, iterations);
+        }
+    }
+    Ok(worst)
 }
 
 pub fn run(args: &BenchArgs) -> Result<ExitCode> {
@@ -250,7 +313,7 @@ fn table(rows: &[Row]) -> String {
     let mut s = String::new();
     let _ = writeln!(
         s,
-        "{:<9} {:>7} {:>8} {:>8} {:>8} {:>9} {:>6} {:>5} {:>7} {:>9} {:>9} {:>11} {:>9}",
+        "{:<9} {:>7} {:>8} {:>8} {:>8} {:>9} {:>6} {:>5} {:>7} {:>9} {:>9} {:>11} {:>9} {:>9} {:>8}",
         "strategy",
         "solves",
         "p50_us",
@@ -263,12 +326,14 @@ fn table(rows: &[Row]) -> String {
         "p50_act",
         "p99_act",
         "worst_gap",
-        "viol_n"
+        "viol_n",
+        "worst_us",
+        "worst_it"
     );
     for r in rows {
         let _ = writeln!(
             s,
-            "{:<9} {:>7} {:>8.3} {:>8.3} {:>8.3} {:>9.3} {:>6.2} {:>5} {:>7.3} {:>9.3} {:>9.3} {:>11.2e} {:>9.1e}",
+            "{:<9} {:>7} {:>8.3} {:>8.3} {:>8.3} {:>9.3} {:>6.2} {:>5} {:>7.3} {:>9.3} {:>9.3} {:>11.2e} {:>9.1e} {:>9.2} {:>8}",
             r.name,
             r.solves,
             r.p50_us,
@@ -281,7 +346,9 @@ fn table(rows: &[Row]) -> String {
             r.p50_active_us,
             r.p99_active_us,
             r.worst_objective_gap,
-            r.max_constraint_violation_n
+            r.max_constraint_violation_n,
+            r.worst_case_us,
+            r.worst_case_iterations
         );
     }
     s
