@@ -56,11 +56,19 @@
 //! wrong-sign multiplier far from the solution) it is clamped at 0. The step stops at the
 //! first constraint it would cross (a free group reaching its disc or an edge, an arc reaching
 //! an edge, a line reaching its ends), after first trying the whole step projected onto the
-//! sets (it may settle several groups at once); an Armijo search on `F` keeps the method
-//! monotone. When the restricted problem is solved (Newton decrement below the tolerance, or
-//! nearly so), constraints whose multipliers are negative (`mu_i`, or an edge's
-//! `nu = -n . grad_i F`) are released and the iteration goes on. The start is the better (in
-//! `F`) of the clipped pseudo-inverse `Proj(P w)` and the previous step's solution.
+//! sets (it may settle several groups at once); groups whose step leaves their piece at once
+//! all take their constraint in one step; an Armijo search on `F` keeps the method monotone.
+//! When the restricted problem is solved (Newton decrement below the tolerance and reduced
+//! gradient below 1e-8 of the gradient's scale, or nearly so), constraints whose multipliers
+//! are negative (`mu_i`, or an edge's `nu = -n . grad_i F`) are released and the iteration
+//! goes on; from a decrement of 1% of `F`, the steepest wrong-sign arc alone is released
+//! early. The start is the better (in `F`) of the clipped pseudo-inverse `Proj(P w)` and the
+//! previous step's solution. The system (M1) is assembled group pair by group pair from the
+//! precomputed 2 x 2 blocks of `A^T W A + lambda I` (`J` is the identity on a free group and
+//! one unit vector on an arc or a line) and factored at a compiled size per variable count.
+//! A run whose accepted steps decrease `F` by less than 0.1% three times in a row while the
+//! reduced gradient stays above a tenth of its scale (a near-degenerate optimum, see the
+//! weaknesses) hands over to the fallbacks at once.
 //!
 //! **Certificate, needing no second solver.** With the multipliers of the final modes kept
 //! where nonnegative, the Lagrangian `L` is a quadratic with Hessian `Q = H + M`
@@ -104,11 +112,14 @@
 //!
 //! **Honest weaknesses (measured by `omav bench`, see the README table).** Attainable
 //! wrenches that saturate some groups (the solution then rests on the tiny `lambda`, and the
-//! arcs' multipliers are of its order) converge only linearly for many steps and often end in
-//! the fallbacks; they are a few percent of the active calls on random wrenches. Cold starts
-//! on independent random wrenches take about 6 Newton steps at about 0.4 us each: above the
-//! 1.5 us target at p50.
-//!
+//! arcs' multipliers are of its order) leave Newton a quadratic region of almost no size:
+//! the stall rule sends them to the fallbacks, which are slower per step, and some end in
+//! the barrier (on the test vehicles, up to 2% of random calls on the eight-group one with
+//! the rate limit; fewer than 0.2% on the paper's vehicle). Cold starts on independent
+//! random wrenches far outside the attainable set take about 6 Newton steps at about 0.35 us
+//! each: above the 1.5 us target at p50. The worst case is bounded by the caps but not
+//! small: a barrier call takes 60-100 steps at 0.6-0.9 us (`worst_case_us` of `omav bench`).
+
 //! ## Tilts, idle speed, priorities, faults
 //! - Tilts are continuous: `a = a_prev + atan2(sin(a - a_prev), cos(a - a_prev))` never jumps
 //!   by 2 pi; below [`problem::FORCE_EPSILON_N`] a group keeps its previous tilt. Limited

@@ -62,7 +62,7 @@ impl Mat6 {
                 d -= l[j][k] * l[j][k];
             }
             // Written so NaN fails too.
-            if !(d > 0.0) || !d.is_finite() {
+            if !(d > 0.0 && d <= f64::MAX) {
                 return None;
             }
             let ljj = sqrt(d);
@@ -128,7 +128,7 @@ pub fn cholesky_in_place(a: &mut [f64], m: usize) -> bool {
         let (left, diag) = rj.split_at_mut(j);
         let d = diag[0] - left.iter().map(|x| x * x).sum::<f64>();
         // Written so NaN fails too.
-        if !(d > 0.0) || !d.is_finite() {
+        if !(d > 0.0 && d <= f64::MAX) {
             return false;
         }
         let ljj = sqrt(d);
@@ -180,7 +180,7 @@ pub fn cholesky_padded<const N: usize>(a: &mut [[f64; N]; N]) -> bool {
         for k in 0..j {
             d -= a[j][k] * a[j][k];
         }
-        if !(d > 0.0) || !d.is_finite() {
+        if !(d > 0.0 && d <= f64::MAX) {
             return false;
         }
         let ljj = sqrt(d);
