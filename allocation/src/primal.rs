@@ -243,17 +243,9 @@ impl Primal {
     }
 
     /// `F(y)` and `W (A y - w)`.
+    #[inline]
     fn objective(p: &ReferenceProblem, y: &[f64], w: &Vec6) -> (f64, Vec6) {
-        let ay = p.wrench_of(y);
-        let mut f = 0.0;
-        let mut wr = [0.0; 6];
-        for k in 0..6 {
-            let r = ay[k] - w[k];
-            wr[k] = p.w[k] * r;
-            f += 0.5 * wr[k] * r;
-        }
-        let yy: f64 = y.iter().map(|v| v * v).sum();
-        (f + 0.5 * p.lambda * yy, wr)
+        p.objective_and_residual(y, w)
     }
 
     /// Gradients per group and the arc multipliers at `self.y`.

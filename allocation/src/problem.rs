@@ -882,13 +882,23 @@ impl ReferenceProblem {
     /// coordinates (equal in physical ones: the change of coordinates is a rotation).
     #[must_use]
     pub fn objective_solver(&self, y: &[f64], w: &Vec6) -> f64 {
+        self.objective_and_residual(y, w).0
+    }
+
+    /// [`Self::objective_solver`] and the weighted residual `W (A y - w)` (the gradients'
+    /// common factor).
+    #[inline]
+    pub(crate) fn objective_and_residual(&self, y: &[f64], w: &Vec6) -> (f64, Vec6) {
         let ay = self.wrench_of(y);
         let mut f = 0.0;
+        let mut wr = [0.0; 6];
         for k in 0..6 {
             let r = ay[k] - w[k];
-            f += 0.5 * self.w[k] * r * r;
+            wr[k] = self.w[k] * r;
+            f += 0.5 * wr[k] * r;
         }
-        f + 0.5 * self.lambda * y.iter().map(|v| v * v).sum::<f64>()
+        let yy: f64 = y.iter().map(|v| v * v).sum();
+        (f + 0.5 * self.lambda * yy, wr)
     }
 
     /// Upper triangle of the objective's Hessian `A^T W A + lambda I` (solver coordinates),
