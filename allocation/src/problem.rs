@@ -373,9 +373,14 @@ impl Group {
             _ => (self.tilt_min, self.tilt_max),
         };
         if dt > 0.0 {
+            // (Comparisons, not f64::max/min: the values are finite, no NaN rule needed.)
             let h = self.rate * dt;
-            lo = lo.max(prev - h);
-            hi = hi.min(prev + h);
+            if prev - h > lo {
+                lo = prev - h;
+            }
+            if prev + h < hi {
+                hi = prev + h;
+            }
         }
         (lo, hi)
     }
@@ -1167,7 +1172,13 @@ impl ReferenceProblem {
                 }
                 if g.tilt == TiltKind::Limited || dt > 0.0 {
                     let (lo, hi) = g.step_interval(prev, dt);
-                    tilt = tilt.max(lo).min(hi);
+                    tilt = if tilt < lo {
+                        lo
+                    } else if tilt > hi {
+                        hi
+                    } else {
+                        tilt
+                    };
                 }
                 let inv = 1.0 / f;
                 prev_dirs[i] = [x[0] * inv, x[1] * inv];
@@ -1197,7 +1208,13 @@ impl ReferenceProblem {
                     omega
                 };
                 exact &= c == omega;
-                speeds.fill(c);
+                // (The common pair written directly: a fill of unknown length is a memset call.)
+                if let [a, b] = speeds {
+                    *a = c;
+                    *b = c;
+                } else {
+                    speeds.fill(c);
+                }
             } else if g.intact {
                 for ((s, &lo), &hi) in speeds.iter_mut().zip(smin).zip(smax) {
                     let c = omega.max(lo).min(hi);
