@@ -23,11 +23,18 @@ const KFIX: usize = 12;
 /// about 1e-6 to the rounding level, so this costs at most one step).
 const KKT_REL: f64 = 1e-8;
 
-/// The stall rule: after `SLOW_STEPS` consecutive accepted Newton steps that each decreased F
-/// by less than `SLOW_DECREASE` of it while the reduced gradient stayed above `SLOW_REDUCED` of
-/// the gradient's scale, the run hands over to the dual fallback (on 20,000 random saturated
-/// wrenches: the 99th percentile of steps went from 34 to 16, the mean from 7.4 to 7.1).
-const SLOW_STEPS: u32 = 3;
+/// The stall rule: a slow step is an accepted Newton step that decreased F by less than
+/// `SLOW_DECREASE` of it while the reduced gradient stayed above `SLOW_REDUCED` of the
+/// gradient's scale (the crawl of a near-degenerate optimum, whose arc multipliers are of the
+/// order of lambda: Newton's quadratic region shrinks to almost nothing, because the
+/// retraction's curvature moves the wrench at second order against a curvature of order
+/// lambda). After one slow step the full step gets a second-order correction (see
+/// `second_order_correction`); after `SLOW_STEPS` in a row the run hands over to the dual
+/// fallback. Measured on 20,000 random calls (forces 10, 40 or 150 N) per vehicle, barrier
+/// fallbacks without the correction -> with it: quadrotor 103 -> 5, eight-group vehicle 41 ->
+/// 21 and, with the rate limit, 377 -> 89; the paper's vehicle with the rate limit: most steps
+/// 93 -> 30.
+const SLOW_STEPS: u32 = 5;
 /// A blocking step at most this fraction of the Newton step counts as blocked at once.
 const ALPHA_AT_ONCE: f64 = 1e-12;
 /// The decrement, relative to F, below which the steepest wrong-sign arc is released before
@@ -217,6 +224,9 @@ pub(crate) struct Primal {
     dy: Vec<[f64; 2]>,
     /// Per group, the step at which the Newton step first leaves its piece, and the mode there.
     group_block: Vec<(f64, PMode)>,
+    /// The second-order correction's step (restricted variables) and point.
+    soc_step: Vec<f64>,
+    soc_y: Vec<f64>,
 }
 
 impl Primal {
@@ -239,6 +249,8 @@ impl Primal {
             rhs: vec![0.0; k],
             dy: vec![[0.0; 2]; n],
             group_block: vec![(f64::INFINITY, PMode::Free); n],
+            soc_step: vec![0.0; k],
+            soc_y: vec![0.0; 2 * n],
         }
     }
 
@@ -454,18 +466,18 @@ impl Primal {
             if k > 0 {
                 // One compiled size per variable count: fixed bounds, no padding work.
                 let solved = match k {
-                    1 => self.newton_fixed::<1>(n, gram, k),
-                    2 => self.newton_fixed::<2>(n, gram, k),
-                    3 => self.newton_fixed::<3>(n, gram, k),
-                    4 => self.newton_fixed::<4>(n, gram, k),
-                    5 => self.newton_fixed::<5>(n, gram, k),
-                    6 => self.newton_fixed::<6>(n, gram, k),
-                    7 => self.newton_fixed::<7>(n, gram, k),
-                    8 => self.newton_fixed::<8>(n, gram, k),
-                    9 => self.newton_fixed::<9>(n, gram, k),
-                    10 => self.newton_fixed::<10>(n, gram, k),
-                    11 => self.newton_fixed::<11>(n, gram, k),
-                    12 => self.newton_fixed::<KFIX>(n, gram, k),
+                    1 => self.newton_fixed::<1>(n, gram, k, slow >= 1),
+                    2 => self.newton_fixed::<2>(n, gram, k, slow >= 1),
+                    3 => self.newton_fixed::<3>(n, gram, k, slow >= 1),
+                    4 => self.newton_fixed::<4>(n, gram, k, slow >= 1),
+                    5 => self.newton_fixed::<5>(n, gram, k, slow >= 1),
+                    6 => self.newton_fixed::<6>(n, gram, k, slow >= 1),
+                    7 => self.newton_fixed::<7>(n, gram, k, slow >= 1),
+                    8 => self.newton_fixed::<8>(n, gram, k, slow >= 1),
+                    9 => self.newton_fixed::<9>(n, gram, k, slow >= 1),
+                    10 => self.newton_fixed::<10>(n, gram, k, slow >= 1),
+                    11 => self.newton_fixed::<11>(n, gram, k, slow >= 1),
+                    12 => self.newton_fixed::<KFIX>(n, gram, k, slow >= 1),
                     _ => None,
                 };
                 if let Some(ok) = solved {
@@ -649,7 +661,17 @@ impl Primal {
             let mut accepted = false;
             for _ in 0..30 {
                 self.retract(p, alpha);
-                let (ft, wt) = Self::objective(p, &self.y_try, w);
+                let (mut ft, mut wt) = Self::objective(p, &self.y_try, w);
+                // After a slow step (the crawl of a near-degenerate optimum): the full step
+                // with a second-order correction of the retraction's curvature.
+                if alpha == 1.0
+                    && k > 0
+                    && slow >= 1
+                    && let Some((fs, ws)) = self.second_order_correction(p, w, k, &wr, &wt, ft)
+                {
+                    ft = fs;
+                    wt = ws;
+                }
                 if ft <= f - 1e-4 * alpha * dec {
                     after_step = true;
                     // A decrease at the rounding level of F: Newton has reached the floor.
@@ -690,6 +712,74 @@ impl Primal {
             {
                 (f, wr) = self.settle(p, w, i, m);
             }
+        }
+    }
+
+    /// A second-order correction of the full step in `y_try`: the retraction's curvature moves
+    /// the wrench by `e = A y_try - (A y + A dy)`; the correction `c = -H^-1 J^T A^T W e` (the
+    /// step's own factorization) cancels it in the restricted variables. On success (a better
+    /// point) writes it into `y_try` and returns its `F` and `W (A y - w)`.
+    fn second_order_correction(
+        &mut self,
+        p: &ReferenceProblem,
+        w: &Vec6,
+        k: usize,
+        wr: &Vec6,
+        wt: &Vec6,
+        ft: f64,
+    ) -> Option<(f64, Vec6)> {
+        let n = p.group_count();
+        let ad = p.wrench_of(self.dy[..n].as_flattened());
+        let mut we = [0.0; 6];
+        for j in 0..6 {
+            // A y_try - A y = (wt - wr) / W.
+            let e = (wt[j] - wr[j]) * p.w_inv[j] - ad[j];
+            we[j] = p.w[j] * e;
+        }
+        let c = &mut self.soc_step[..k];
+        for i in 0..n {
+            let m = self.var_count[i];
+            if m == 0 {
+                continue;
+            }
+            let (c0, c1) = (&p.cols[2 * i], &p.cols[2 * i + 1]);
+            let mut h = [0.0; 2];
+            for j in 0..6 {
+                h[0] += c0[j] * we[j];
+                h[1] += c1[j] * we[j];
+            }
+            let o = self.var_offset[i];
+            for a in 0..m {
+                c[o + a] = -dot(self.var_dirs[i][a], h);
+            }
+        }
+        cholesky_solve_in_place(&self.mat[..k * k], k, c);
+        let (sets, mode) = (&p.sets[..n], &self.mode[..n]);
+        let y2 = &mut self.soc_y[..2 * n];
+        y2.copy_from_slice(&self.y_try[..2 * n]);
+        for i in 0..n {
+            let o = self.var_offset[i];
+            for a in 0..self.var_count[i] {
+                let d = self.var_dirs[i][a];
+                y2[2 * i] += d[0] * c[o + a];
+                y2[2 * i + 1] += d[1] * c[o + a];
+            }
+            if mode[i] == PMode::Arc {
+                let t = [y2[2 * i], y2[2 * i + 1]];
+                let nt = sqrt(dot(t, t));
+                if nt > 0.0 {
+                    y2[2 * i] = t[0] * sets[i].r / nt;
+                    y2[2 * i + 1] = t[1] * sets[i].r / nt;
+                }
+            }
+        }
+        p.project_all(y2);
+        let (fs, ws) = Self::objective(p, y2, w);
+        if fs < ft {
+            self.y_try[..2 * n].copy_from_slice(&self.soc_y[..2 * n]);
+            Some((fs, ws))
+        } else {
+            None
         }
     }
 
@@ -886,6 +976,7 @@ impl Primal {
         n: usize,
         gram: &[[f64; 4]],
         k: usize,
+        keep_factor: bool,
     ) -> Option<bool> {
         if k != N {
             return None;
@@ -898,6 +989,10 @@ impl Primal {
                 x.copy_from_slice(&self.rhs[..N]);
                 cholesky_padded_solve(&m, &mut x);
                 self.step[..N].copy_from_slice(&x);
+                if keep_factor {
+                    // The factor, kept for a second-order correction of this step.
+                    self.mat[..N * N].copy_from_slice(m.as_flattened());
+                }
                 return Some(true);
             }
         }

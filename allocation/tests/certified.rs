@@ -94,23 +94,27 @@ fn the_cap_is_the_documented_sum() {
 /// (Each bound failed before its fix: a ray's line counted as an active edge in the
 /// certificate's rounding term, so no call of the fixed-tilt vehicle was certified by the
 /// primal bound; an anti-cycling pin never cleared and a step blocked a rounding hair from
-/// its start sent 14% of rate-limited calls on the paper's vehicle to the barrier.)
+/// its start sent 14% of rate-limited calls on the paper's vehicle to the barrier; without
+/// the second-order correction, near-degenerate calls on the quadrotor crawled into the
+/// barrier.)
 #[test]
 fn the_primal_method_certifies_nearly_every_call() {
     // (vehicle, dt > 0, most fallback certificates allowed, most barrier ones), of 1500 calls.
-    // Measured at this commit: 0/0, 3/0, 0/0, 0/0, 0/0, 9/9, 8/1, 39/29; before the fixes:
-    // 0/0, 305/149, 1284/49, 1284/49, 35/26, 10/10, 32/25, 601/456. The last three are the
-    // method's weakness left: near-degenerate problems (attainable wrenches whose optimum
-    // rests on lambda with some group at a limit) on the four- and eight-group vehicles.
+    // Measured at this commit: 0/0, 4/0, 0/0, 0/0, 0/0, 0/0, 4/0, 16/6; before the three
+    // fixes: 0/0, 305/149, 1284/49, 1284/49, 35/26, 10/10, 32/25, 601/456; with the fixes but
+    // without the second-order correction of crawling steps: the quadrotor without the rate
+    // limit 9/9, the eight-group vehicle 8/1 and 39/29. What is left are near-degenerate
+    // problems (attainable wrenches whose optimum rests on lambda with some group at a limit)
+    // on the eight-group vehicle.
     let cases = [
         ("bodie2019", false, 5, 2),
         ("bodie2019", true, 15, 3),
         ("hexa_fixed_tilt", false, 0, 0),
         ("hexa_fixed_tilt", true, 0, 0),
-        ("quad_tilt_arms", true, 15, 3),
-        ("quad_tilt_arms", false, 20, 15),
-        ("octo_tilt_rotor", false, 20, 5),
-        ("octo_tilt_rotor", true, 60, 45),
+        ("quad_tilt_arms", true, 5, 2),
+        ("quad_tilt_arms", false, 5, 2),
+        ("octo_tilt_rotor", false, 10, 3),
+        ("octo_tilt_rotor", true, 30, 12),
     ];
     for (name, rate_limited, max_fallback, max_barrier) in cases {
         let v = if name == "bodie2019" {
