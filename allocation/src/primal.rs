@@ -410,6 +410,10 @@ impl Primal {
         // Consecutive accepted steps that decreased F by less than SLOW_DECREASE of it while the
         // reduced gradient stayed above SLOW_REDUCED of the gradient's scale.
         let mut slow = 0u32;
+        // An early release was made since the last accepted step (one per step: a released
+        // arc sent straight back by its own step would otherwise be followed by the next
+        // steepest, each costing a factorization; measured, six in a row).
+        let mut early_tried = false;
         let mut ratio;
         // The current point was reached by an accepted Newton step.
         let mut after_step = false;
@@ -518,7 +522,8 @@ impl Primal {
             // saturated wrenches: mean steps 7.1 -> 6.85, the 97th percentile 13 -> 12).
             let released = if solved || dec <= 1e-4 * f.abs() {
                 self.release(p)
-            } else if dec <= EARLY_RELEASE * f.abs() {
+            } else if dec <= EARLY_RELEASE * f.abs() && !early_tried {
+                early_tried = true;
                 self.release_steepest_arc(p)
             } else {
                 false
@@ -651,6 +656,7 @@ impl Primal {
                         self.mode[i] = classify(p.set(i), [self.y[2 * i], self.y[2 * i + 1]]);
                     }
                     // F decreased: the point a pin guarded against returning to is left.
+                    early_tried = false;
                     self.released[..n].fill(false);
                     self.pinned[..n].fill(false);
                     continue;
@@ -693,6 +699,7 @@ impl Primal {
                     f = ft;
                     wr = wt;
                     accepted = true;
+                    early_tried = false;
                     self.released[..n].fill(false);
                     self.pinned[..n].fill(false);
                     break;
