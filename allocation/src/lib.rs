@@ -66,9 +66,11 @@
 //! previous step's solution. The system (M1) is assembled group pair by group pair from the
 //! precomputed 2 x 2 blocks of `A^T W A + lambda I` (`J` is the identity on a free group and
 //! one unit vector on an arc or a line) and factored at a compiled size per variable count.
-//! A run whose accepted steps decrease `F` by less than 0.1% three times in a row while the
-//! reduced gradient stays above a tenth of its scale (a near-degenerate optimum, see the
-//! weaknesses) hands over to the fallbacks at once.
+//! A step that decreases `F` by less than 0.1% while the reduced gradient stays above a tenth
+//! of its scale is slow (a near-degenerate optimum, see the weaknesses): after one, full
+//! steps get a second-order correction (the retraction's curvature moves the wrench at
+//! second order; one more solve with the step's factor, `c = -H^-1 J^T A^T W e`, cancels
+//! it), and after five in a row the run hands over to the fallbacks.
 //!
 //! **Certificate, needing no second solver.** With the multipliers of the final modes kept
 //! where nonnegative, the Lagrangian `L` is a quadratic with Hessian `Q = H + M`
@@ -113,9 +115,10 @@
 //! **Honest weaknesses (measured by `omav bench`, see the README table).** Attainable
 //! wrenches that saturate some groups (the solution then rests on the tiny `lambda`, and the
 //! arcs' multipliers are of its order) leave Newton a quadratic region of almost no size:
-//! the stall rule sends them to the fallbacks, which are slower per step, and some end in
-//! the barrier (on the test vehicles, up to 2% of random calls on the eight-group one with
-//! the rate limit; fewer than 0.2% on the paper's vehicle). Cold starts on independent
+//! the second-order correction cures most, the stall rule sends the rest to the fallbacks,
+//! which are slower per step, and some end in the barrier (on the test vehicles, up to 0.5%
+//! of random calls on the eight-group one with the rate limit; a few in ten thousand on the
+//! paper's vehicle). Cold starts on independent
 //! random wrenches far outside the attainable set take about 6 Newton steps at about 0.35 us
 //! each: above the 1.5 us target at p50. The worst case is bounded by the caps but not
 //! small: a barrier call takes 60-100 steps at 0.6-0.9 us (`worst_case_us` of `omav bench`).
