@@ -810,9 +810,14 @@ impl Realtime {
     fn barrier(&mut self, w: &Vec6, tolerance: f64, resume: bool) -> (bool, u32) {
         let p = &self.problem;
         let n = p.group_count();
-        // Strictly feasible start: shrink the clipped pseudo-inverse toward each set's centre.
+        // Strictly feasible start: the primal method's last point (feasible, and on the
+        // near-degenerate problems that reach the barrier within a fraction of a percent of
+        // the optimum) moved 2% toward each set's centre, with the barrier parameter of a 10%
+        // suboptimal point (measured on the hardest calls of 20,000 random ones: 107 -> 92
+        // steps; the cold start, the clipped pseudo-inverse moved 20% with `t = nu / F`,
+        // spent them re-approaching the optimum from the sets' centres).
         if !resume {
-            p.unconstrained(w, &mut self.yb);
+            self.yb.copy_from_slice(&self.primal.y);
             p.project_all(&mut self.yb);
         }
         let mut nu = 0.0;
@@ -829,7 +834,7 @@ impl Realtime {
                 continue;
             }
             for j in 0..2 {
-                self.yb[2 * i + j] = 0.8 * self.yb[2 * i + j] + 0.1 * s.r * c[j];
+                self.yb[2 * i + j] = 0.98 * self.yb[2 * i + j] + 0.01 * s.r * c[j];
             }
             if s.kind == SetKind::Ray {
                 // Solver coordinates: the ray is [0, 1] (fixed-tilt groups).
@@ -840,7 +845,7 @@ impl Realtime {
         let mut t = if resume {
             self.barrier_t * 20.0
         } else {
-            (nu / f0.max(1e-12)).clamp(1e-3, 1e12)
+            (nu / (0.1 * f0.max(1e-12))).clamp(1e-3, 1e12)
         };
         let mut steps = 0;
         let mut inner = 0;
