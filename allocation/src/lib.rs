@@ -99,7 +99,7 @@
 //! [`Certificate::ObjectiveBound`] on the dual's gap). If that fails too, a primal
 //! log-barrier method (self-concordant, parameter `nu <= 3 n`; Newton systems 6 x 6 by
 //! Woodbury; at most 60 steps to a loose gap), a dual polish from its multipliers, and a
-//! second barrier run to 1e-10 ([`Certificate::Barrier`]). Past every cap the best feasible
+//! second barrier run to 1e-9 ([`Certificate::Barrier`]). Past every cap the best feasible
 //! point of all phases is returned as `MaxIterations`. [`Realtime::iteration_cap`] is the sum
 //! of the caps (176 steps for six groups), so the worst case is a fixed, data-independent
 //! amount of work; every step is one 6 x 6 or `k x k` (`k <= 2 n`) factorization.

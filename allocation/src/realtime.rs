@@ -902,6 +902,17 @@ impl Realtime {
     fn barrier_value(&self, y: &[f64], w: &Vec6, t: f64) -> f64 {
         let p = &self.problem;
         let mut b = t * p.objective_solver(y, w);
+        // The slacks' logarithms as the logarithm of their product, rescaled before it could
+        // leave the floating-point range: one `log` per evaluation instead of one per slack
+        // (measured: the logs were most of a barrier step).
+        let mut prod = 1.0_f64;
+        let mut take = |q: f64, b: &mut f64| {
+            prod *= q;
+            if !(1e-150..=1e150).contains(&prod) {
+                *b -= libm::log(prod);
+                prod = 1.0;
+            }
+        };
         for i in 0..p.group_count() {
             let s = p.set(i);
             let yi = [y[2 * i], y[2 * i + 1]];
@@ -912,7 +923,7 @@ impl Realtime {
             if !(q > 0.0) {
                 return f64::INFINITY;
             }
-            b -= libm::log(q);
+            take(q, &mut b);
             match s.kind {
                 SetKind::Wedge => {
                     let qh = -(s.n_hi[0] * yi[0] + s.n_hi[1] * yi[1]);
@@ -920,19 +931,20 @@ impl Realtime {
                     if !(qh > 0.0 && ql > 0.0) {
                         return f64::INFINITY;
                     }
-                    b -= libm::log(qh) + libm::log(ql);
+                    take(qh, &mut b);
+                    take(ql, &mut b);
                 }
                 SetKind::Ray => {
                     let qr = s.c[0] * yi[0] + s.c[1] * yi[1];
                     if !(qr > 0.0) {
                         return f64::INFINITY;
                     }
-                    b -= libm::log(qr);
+                    take(qr, &mut b);
                 }
                 _ => {}
             }
         }
-        b
+        b - libm::log(prod)
     }
 
     /// One Newton direction of the barrier problem at `self.yb` into `self.dir` (gradient in
@@ -1106,7 +1118,7 @@ impl Allocator for Realtime {
             max_iterations: settings.max_iterations,
             polish_iterations: 10,
             barrier_iterations: 60,
-            barrier_tolerance: 1e-10,
+            barrier_tolerance: 1e-9,
             barrier_tolerance_loose: 1e-5,
             barrier_t: 1.0,
             barrier_tolerance_accept: 1e-8,
