@@ -123,7 +123,7 @@
 //! each: above the 1.5 us target at p50. The worst case is bounded by the caps but not
 //! small: a barrier call takes 70-90 steps at 0.55-0.75 us, about 50 us (`worst_case_us` of
 //! `omav bench`), and the caps bound it at about twice that.
-
+//!
 //! ## Tilts, idle speed, priorities, faults
 //! - Tilts are continuous: `a = a_prev + atan2(sin(a - a_prev), cos(a - a_prev))` never jumps
 //!   by 2 pi; below [`problem::FORCE_EPSILON_N`] a group keeps its previous tilt. Limited
