@@ -197,21 +197,26 @@ pub fn cholesky_padded<const N: usize>(a: &mut [[f64; N]; N]) -> bool {
     true
 }
 
-/// Solves `L L^T x = b` in place with the factor of [`cholesky_padded`].
+/// Solves `L L^T x = b` in place with the factor of [`cholesky_padded`]. The diagonal's
+/// inverses are taken first, off the substitutions' dependency chains, which then multiply.
 pub fn cholesky_padded_solve<const N: usize>(l: &[[f64; N]; N], b: &mut [f64; N]) {
+    let mut inv = [0.0; N];
+    for i in 0..N {
+        inv[i] = 1.0 / l[i][i];
+    }
     for i in 0..N {
         let mut s = b[i];
         for k in 0..i {
             s -= l[i][k] * b[k];
         }
-        b[i] = s / l[i][i];
+        b[i] = s * inv[i];
     }
     for i in (0..N).rev() {
         let mut s = b[i];
         for k in i + 1..N {
             s -= l[k][i] * b[k];
         }
-        b[i] = s / l[i][i];
+        b[i] = s * inv[i];
     }
 }
 

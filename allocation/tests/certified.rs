@@ -100,7 +100,7 @@ fn the_cap_is_the_documented_sum() {
 #[test]
 fn the_primal_method_certifies_nearly_every_call() {
     // (vehicle, dt > 0, most fallback certificates allowed, most barrier ones), of 1500 calls.
-    // Measured at this commit: 0/0, 4/0, 0/0, 0/0, 0/0, 0/0, 4/0, 16/7; before the three
+    // Measured at this commit: 0/0, 2/0, 0/0, 0/0, 0/0, 1/1, 3/0, 15/5; before the three
     // fixes: 0/0, 305/149, 1284/49, 1284/49, 35/26, 10/10, 32/25, 601/456; with the fixes but
     // without the second-order correction of crawling steps: the quadrotor without the rate
     // limit 9/9, the eight-group vehicle 8/1 and 39/29. What is left are near-degenerate
