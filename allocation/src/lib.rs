@@ -121,8 +121,8 @@
 //! paper's vehicle). Cold starts on independent
 //! random wrenches far outside the attainable set take about 6 Newton steps at about 0.35 us
 //! each: above the 1.5 us target at p50. The worst case is bounded by the caps but not
-//! small: a barrier call takes 70-90 steps at 0.55-0.75 us, about 50 us (`worst_case_us` of
-//! `omav bench`), and the caps bound it at about twice that.
+//! small: a barrier call takes 70-90 steps at 0.55-0.75 us, just under 50 us
+//! (`worst_case_us` of `omav bench`), and the caps bound it at about twice that.
 //!
 //! ## Tilts, idle speed, priorities, faults
 //! - Tilts are continuous: `a = a_prev + atan2(sin(a - a_prev), cos(a - a_prev))` never jumps
