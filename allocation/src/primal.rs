@@ -129,6 +129,29 @@ fn dot(a: [f64; 2], b: [f64; 2]) -> f64 {
     a[0] * b[0] + a[1] * b[1]
 }
 
+/// `t` scaled onto the circle of radius `r` (unchanged at the origin): the arcs' retraction.
+#[inline]
+fn onto_circle(t: [f64; 2], r: f64) -> [f64; 2] {
+    let nt = sqrt(dot(t, t));
+    if nt > 0.0 {
+        let s = r / nt;
+        [t[0] * s, t[1] * s]
+    } else {
+        t
+    }
+}
+
+/// `A_i^T v` for a group's two columns `c0`, `c1` and a 6-vector `v`.
+#[inline]
+fn columns_dot(c0: &Vec6, c1: &Vec6, v: &Vec6) -> [f64; 2] {
+    let mut h = [0.0; 2];
+    for k in 0..6 {
+        h[0] += c0[k] * v[k];
+        h[1] += c1[k] * v[k];
+    }
+    h
+}
+
 /// The largest `|x|` of a slice (plain comparisons: the values are finite here, and
 /// `f64::max`'s NaN rule costs several instructions per element in these hot loops).
 #[inline]
@@ -269,11 +292,8 @@ impl Primal {
         for i in 0..n {
             let (c0, c1) = (&cols[2 * i], &cols[2 * i + 1]);
             let yi = [y[2 * i], y[2 * i + 1]];
-            let mut g = [p.lambda * yi[0], p.lambda * yi[1]];
-            for k in 0..6 {
-                g[0] += c0[k] * wr[k];
-                g[1] += c1[k] * wr[k];
-            }
+            let h = columns_dot(c0, c1, wr);
+            let g = [h[0] + p.lambda * yi[0], h[1] + p.lambda * yi[1]];
             grad[i] = g;
             let r = sets[i].r;
             mu[i] = match mode[i] {
@@ -749,12 +769,7 @@ impl Primal {
             if m == 0 {
                 continue;
             }
-            let (c0, c1) = (&p.cols[2 * i], &p.cols[2 * i + 1]);
-            let mut h = [0.0; 2];
-            for j in 0..6 {
-                h[0] += c0[j] * we[j];
-                h[1] += c1[j] * we[j];
-            }
+            let h = columns_dot(&p.cols[2 * i], &p.cols[2 * i + 1], &we);
             let o = self.var_offset[i];
             for a in 0..m {
                 c[o + a] = -dot(self.var_dirs[i][a], h);
@@ -772,12 +787,9 @@ impl Primal {
                 y2[2 * i + 1] += d[1] * c[o + a];
             }
             if mode[i] == PMode::Arc {
-                let t = [y2[2 * i], y2[2 * i + 1]];
-                let nt = sqrt(dot(t, t));
-                if nt > 0.0 {
-                    y2[2 * i] = t[0] * sets[i].r / nt;
-                    y2[2 * i + 1] = t[1] * sets[i].r / nt;
-                }
+                let t = onto_circle([y2[2 * i], y2[2 * i + 1]], sets[i].r);
+                y2[2 * i] = t[0];
+                y2[2 * i + 1] = t[1];
             }
         }
         p.project_all(y2);
@@ -1014,11 +1026,7 @@ impl Primal {
         for i in 0..n {
             let mut t = [y[2 * i] + alpha * dy[i][0], y[2 * i + 1] + alpha * dy[i][1]];
             if mode[i] == PMode::Arc {
-                let nt = sqrt(dot(t, t));
-                if nt > 0.0 {
-                    let s = sets[i].r / nt;
-                    t = [t[0] * s, t[1] * s];
-                }
+                t = onto_circle(t, sets[i].r);
             }
             out[2 * i] = t[0];
             out[2 * i + 1] = t[1];
@@ -1039,14 +1047,7 @@ impl Primal {
         let y = [self.y[2 * i], self.y[2 * i + 1]];
         let s = match self.mode[i] {
             PMode::Free => y,
-            PMode::Arc => {
-                let n = sqrt(dot(y, y));
-                if n > 0.0 {
-                    [set.r * y[0] / n, set.r * y[1] / n]
-                } else {
-                    y
-                }
-            }
+            PMode::Arc => onto_circle(y, set.r),
             PMode::Line { hi } => {
                 let (d, _) = edge_of(set, hi);
                 let t = dot(y, d).clamp(if half_plane(set) { -set.r } else { 0.0 }, set.r);
