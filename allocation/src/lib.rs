@@ -96,13 +96,23 @@
 //! `mu >= 0`; its Newton system is `m x m` over the active discs; `max_iterations` steps,
 //! default 10, each with at most `line_search_max` trial points; its result is polished by
 //! up to 4 primal steps, [`Certificate::DualGap`] if they certify it by (M2), else
-//! [`Certificate::ObjectiveBound`] on the dual's gap). If that fails too, a primal
-//! log-barrier method (self-concordant, parameter `nu <= 3 n`; Newton systems 6 x 6 by
-//! Woodbury; at most 60 steps to a loose gap), a dual polish from its multipliers, and a
-//! second barrier run to 1e-9 ([`Certificate::Barrier`]). Past every cap the best feasible
+//! [`Certificate::ObjectiveBound`] on the dual's gap). If that fails too, a primal-dual
+//! interior-point method on the problem as a cone program (each group's disc a second-order
+//! cone `(r_i, y_i)`, each wedge edge or ray a linear one; Mehrotra's predictor-corrector with
+//! Nesterov-Todd scaling; the constraints are linear in `y`, so only the complementarity is
+//! linearized and the primal iterate stays feasible) from the primal's point moved 2% inward:
+//! to a gap of 1e-5 of `F`, then a dual polish from its iterate and multipliers, and, if
+//! that does not certify, on to 1e-9 ([`Certificate::Barrier`]); one cap of 30 iterations for
+//! both runs. Its Newton system `A^T W A + lambda I + G^T W^-2 G` is block diagonal plus the
+//! precomputed `A^T W A`, factored dense (12 x 12 for six groups) with one step of iterative
+//! refinement: near the cones' boundaries the blocks span up to 1e20, and a 6 x 6 Woodbury
+//! form lost the digits the dual residual needs. Its certificate is exact at every iterate:
+//! with `mu_i = z_i0 / r_i` and the edge multipliers, the Lagrangian is a quadratic in `y`,
+//! so `F(y) - F* <= sum_i mu_i (r_i^2 - |y_i|^2) / 2 + sum_e z_e s_e + 1/2 v^T Q^-1 v` (the
+//! form of (M2)-(M3), `v` the Lagrangian's gradient). Past every cap the best feasible
 //! point of all phases is returned as `MaxIterations`. [`Realtime::iteration_cap`] is the sum
-//! of the caps (176 steps for six groups), so the worst case is a fixed, data-independent
-//! amount of work; every step is one 6 x 6 or `k x k` (`k <= 2 n`) factorization.
+//! of the caps (86 steps for six groups), so the worst case is a fixed, data-independent
+//! amount of work; every step is one 6 x 6, `k x k` (`k <= 2 n`) or `2n x 2n` factorization.
 //!
 //! **Why this method.** The dual methods we tried first converge slowly or cycle when many
 //! groups saturate: the dual of the wrench (one variable per wrench component) is nearly
@@ -173,6 +183,7 @@ extern crate std;
 mod clarabel_impl;
 mod error;
 mod fastmath;
+mod interior;
 pub mod linalg;
 #[cfg(feature = "osqp")]
 mod osqp_impl;
@@ -243,8 +254,9 @@ pub enum Certificate {
     /// the optimum rests on the small `lambda` the KKT residual can stay well above the
     /// rounding level (a tiny objective is insensitive to those directions).
     ObjectiveBound,
-    /// The barrier fallback: objective within `nu / (t F)` (at most 1e-8 relative) of the
-    /// optimum, but the point may be strictly inside active cones (KKT not tight).
+    /// The interior-point fallback: the objective within 1e-9 relative of the optimum by its
+    /// Lagrangian bound (exact, see the crate docs), but the point is strictly inside the
+    /// active cones (KKT not tight).
     Barrier,
     /// No certificate from this strategy (or the iteration cap was hit).
     None,

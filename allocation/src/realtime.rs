@@ -4,17 +4,18 @@
 //! Per call: the fast path `y = P w` and a membership check; when a set is violated, the
 //! primal active-set Newton method of `primal.rs` from the better of the clipped
 //! pseudo-inverse and the previous solution, certified by the Lagrangian bound (M2)-(M3). If
-//! it does not certify within its cap, the fallbacks of this file: an active set on the wedge
-//! edges around a projected Newton method on the dual of the disc multipliers (each
-//! evaluation one 6 x 6 assembly, Cholesky and solve; each Newton step an `m x m` system over
-//! the active discs), then the primal log-barrier method and a polish. Deterministic (no
-//! randomness, no timing), allocation-free, `no_std`.
+//! it does not certify within its cap, the fallbacks: an active set on the wedge edges around
+//! a projected Newton method on the dual of the disc multipliers (this file; each evaluation
+//! one 6 x 6 assembly, Cholesky and solve; each Newton step an `m x m` system over the active
+//! discs), then the primal-dual interior-point method of `interior.rs` and a polish.
+//! Deterministic (no randomness, no timing), allocation-free, `no_std`.
 //!
 //! **Weakness**: the work of an active call grows with how far the start is from the
 //! solution; independent random wrenches far outside the attainable set take about six
 //! Newton steps from a cold start. Every phase is capped; past the caps the output is feasible
 //! with the best point found and flagged [`Status::MaxIterations`].
 
+use crate::interior::Interior;
 use crate::linalg::{Chol6, Mat6, Vec6, cholesky_in_place, cholesky_solve_in_place};
 use crate::primal::{Blocks, PMode, Primal, PrimalOutcome, apex_multipliers, edge_of, half_plane};
 use crate::problem::{GroupSet, ReferenceProblem, SetKind};
@@ -119,18 +120,13 @@ pub struct Realtime {
     mat: Vec<f64>,
     rhs: Vec<f64>,
     step: Vec<f64>,
-    /// Barrier method buffers: point, gradient, direction, 2 x 2 inverse blocks.
-    yb: Vec<f64>,
-    bgrad: Vec<f64>,
-    dir: Vec<f64>,
-    dinv: Vec<[f64; 3]>,
+    /// The interior-point fallback.
+    interior: Interior,
     max_iterations: u32,
     polish_iterations: u32,
-    barrier_iterations: u32,
-    barrier_tolerance: f64,
-    barrier_tolerance_loose: f64,
-    barrier_t: f64,
-    barrier_tolerance_accept: f64,
+    interior_iterations: u32,
+    interior_tolerance: f64,
+    interior_tolerance_loose: f64,
     line_search_max: u32,
     tol_rel: f64,
     tol_abs: f64,
@@ -228,14 +224,14 @@ fn evaluate(
 
 impl Realtime {
     /// The most iterations one call can take (every phase capped): primal Newton steps,
-    /// dual Newton steps of the fallback, barrier steps and the polishes, `4 n + 8 +
-    /// max_iterations + 2 * 60 + 10 + 4` for `n` groups. [`AllocationInfo::iterations`] never
-    /// exceeds it.
+    /// dual Newton steps of the fallback, interior-point iterations (one cap for its loose and
+    /// tight runs together) and the polishes, `4 n + 8 + max_iterations + 30 + 10 + 4` for `n`
+    /// groups. [`AllocationInfo::iterations`] never exceeds it.
     #[must_use]
     pub fn iteration_cap(&self) -> u32 {
         self.primal_iterations
             + self.max_iterations
-            + 2 * self.barrier_iterations
+            + self.interior_iterations
             + self.polish_iterations
             + PRIMAL_POLISH
     }
@@ -265,6 +261,7 @@ impl Realtime {
                 self.gram[i * n + j] = g;
             }
         }
+        self.interior.set_hessian(n, &self.gram);
         self.have_prev = false;
         self.revision = self.problem.revision;
     }
@@ -616,9 +613,9 @@ impl Realtime {
     }
 
     /// Exact path: the active set from the previous step's modes and multipliers (or the
-    /// modes of the clipped pseudo-inverse); if it does not certify, the barrier method, then
-    /// the active set again from the barrier's point. Leaves the solution in `self.y`;
-    /// returns the status, the Newton and barrier steps of all phases, and the certificate.
+    /// modes of the clipped pseudo-inverse); if it does not certify, the interior-point method,
+    /// then the active set again from its point. Leaves the solution in `self.y`; returns the
+    /// status, the Newton and interior-point iterations of all phases, and the certificate.
     fn solve_active(&mut self, w: &Vec6) -> (Status, u32, Certificate) {
         let n = self.problem.group_count();
         // Start of the primal method: the better of the clipped pseudo-inverse and the
@@ -669,28 +666,53 @@ impl Realtime {
         if ok {
             return self.done(w, iterations);
         }
-        // Fallback with a proven iteration bound: the barrier method, to a loose gap first.
-        let (_, b_it) = self.barrier(w, self.barrier_tolerance_loose, false);
+        // Fallback with a proven iteration bound: the interior-point method, to a loose gap
+        // first, from the primal method's point (projected: feasible).
+        let p = &self.problem;
+        self.y_try.copy_from_slice(&self.primal.y);
+        p.project_all(&mut self.y_try);
+        self.interior.start(p, w, &self.y_try);
+        let (_, b_it) = self.interior.solve(
+            &self.problem,
+            w,
+            Blocks {
+                g_blocks: &self.g_blocks,
+                gram: &self.gram,
+            },
+            self.tol_abs,
+            self.interior_tolerance_loose,
+            self.interior_iterations,
+        );
         iterations += b_it;
-        // Polish: the barrier's point and multipliers put the active set in its quadratic
-        // region.
-        self.barrier_start();
+        // Polish: the interior point's iterate and multipliers put the active set in its
+        // quadratic region.
+        self.interior_start();
         let (ok, pol_it) = self.active_set(w, self.polish_iterations);
         iterations += pol_it;
         if ok {
             return self.done(w, iterations);
         }
-        // Rare: the polish did not certify; run the barrier to the tight gap and keep the
-        // best feasible point of all phases: the primal method's, the polish's (projected
-        // onto the full sets) and the barrier's.
-        let (b_ok, b_it2) = self.barrier(w, self.barrier_tolerance, true);
+        // Rare: the polish did not certify; resume the interior point to the tight gap within
+        // what is left of its cap, and keep the best feasible point of all phases: the primal
+        // method's, the polish's (projected onto the full sets) and the interior point's.
+        let (b_ok, b_it2) = self.interior.solve(
+            &self.problem,
+            w,
+            Blocks {
+                g_blocks: &self.g_blocks,
+                gram: &self.gram,
+            },
+            self.tol_abs,
+            self.interior_tolerance,
+            self.interior_iterations - b_it,
+        );
         iterations += b_it2;
         self.have_prev = false;
         self.certify(w);
         let p = &self.problem;
         self.y_try.copy_from_slice(&self.y_proj);
         p.project_all(&mut self.y_try);
-        let candidates = [&self.primal.y, &self.y_try, &self.yb];
+        let candidates = [&self.primal.y, &self.y_try, &self.interior.y];
         let mut best = 0;
         let mut f_best = f64::INFINITY;
         for (k, c) in candidates.iter().enumerate() {
@@ -758,24 +780,17 @@ impl Realtime {
         }
     }
 
-    /// Modes and disc multipliers from the barrier's point `yb` at parameter `t`: an edge
-    /// within 1e-4 of the radius counts as active, and the barrier's stationarity
-    /// `t grad F + 2 y_i / q_i + ... = 0` is the Lagrangian's with `mu_i = 2 / (t q_i)`.
-    fn barrier_start(&mut self) {
-        let t = self.barrier_t;
+    /// Modes and disc multipliers from the interior point's iterate and multipliers: an edge
+    /// within 1e-4 of the radius counts as active, and the disc's multiplier is the
+    /// Lagrangian's `mu_i` (both make `grad F + mu_i y_i + ... = 0`).
+    fn interior_start(&mut self) {
         let p = &self.problem;
         for i in 0..p.group_count() {
             let set = p.set(i);
-            let yi = [self.yb[2 * i], self.yb[2 * i + 1]];
-            let q = set.r * set.r - (yi[0] * yi[0] + yi[1] * yi[1]);
-            self.mu[i] = if q > 0.0 && t > 0.0 {
-                2.0 / (t * q)
-            } else {
-                0.0
-            };
-            if !self.mu[i].is_finite() {
-                self.mu[i] = 0.0;
-            }
+            let yi = [self.interior.y[2 * i], self.interior.y[2 * i + 1]];
+            // The cone's multiplier (z0, z1) is (mu r, -mu y) at an active disc.
+            let z = self.interior.z[i][0] / set.r;
+            self.mu[i] = if z.is_finite() { z.max(0.0) } else { 0.0 };
             let near = 1e-4 * set.r;
             self.mode[i] = match set.kind {
                 SetKind::Zero => Mode::Apex,
@@ -799,267 +814,6 @@ impl Realtime {
                 }
             };
         }
-    }
-
-    /// Primal log-barrier method on (R1)-(R2) in solver coordinates:
-    /// `minimize t F(y) - sum_i [log(r_i^2 - |y_i|^2) + sum_edges log(-n . y_i)]`, Newton steps
-    /// by Woodbury on the 6 x 6 matrix `(t W)^-1 + A D^-1 A^T`, `t` times 10 per centering.
-    /// A self-concordant barrier of parameter `nu <= 3 n`: path following needs
-    /// `O(sqrt(nu) log(nu / (t0 eps)))` Newton steps (the proven bound); capped at
-    /// `barrier_iterations`. Leaves its point in `self.yb`; returns (gap bound met, steps).
-    fn barrier(&mut self, w: &Vec6, tolerance: f64, resume: bool) -> (bool, u32) {
-        let p = &self.problem;
-        let n = p.group_count();
-        // Strictly feasible start: the primal method's last point (feasible, and on the
-        // near-degenerate problems that reach the barrier within a fraction of a percent of
-        // the optimum) moved 2% toward each set's centre, with the barrier parameter of a 10%
-        // suboptimal point (measured on the hardest calls of 20,000 random ones: 107 -> 92
-        // steps; the cold start, the clipped pseudo-inverse moved 20% with `t = nu / F`,
-        // spent them re-approaching the optimum from the sets' centres).
-        if !resume {
-            self.yb.copy_from_slice(&self.primal.y);
-            p.project_all(&mut self.yb);
-        }
-        let mut nu = 0.0;
-        for i in 0..n {
-            let s = p.set(i);
-            let (c, k) = match s.kind {
-                SetKind::Disc => ([0.0, 0.0], 1.0),
-                SetKind::Wedge => (s.c, 3.0),
-                SetKind::Ray => (s.c, 2.0),
-                SetKind::Zero => ([0.0, 0.0], 0.0),
-            };
-            nu += k;
-            if resume {
-                continue;
-            }
-            for j in 0..2 {
-                self.yb[2 * i + j] = 0.98 * self.yb[2 * i + j] + 0.01 * s.r * c[j];
-            }
-            if s.kind == SetKind::Ray {
-                // Solver coordinates: the ray is [0, 1] (fixed-tilt groups).
-                self.yb[2 * i] = 0.0;
-            }
-        }
-        let f0 = p.objective_solver(&self.yb, w);
-        let mut t = if resume {
-            self.barrier_t * 20.0
-        } else {
-            (nu / (0.1 * f0.max(1e-12))).clamp(1e-3, 1e12)
-        };
-        let mut steps = 0;
-        let mut inner = 0;
-        // Relative suboptimality bound nu / (t F) of the last well-centred point.
-        let mut certified = f64::INFINITY;
-        let accept = self.barrier_tolerance_accept;
-        let met = move |c: f64| c <= accept;
-        loop {
-            if steps >= self.barrier_iterations {
-                self.barrier_t = t;
-                return (met(certified), steps);
-            }
-            let Some(dec2) = self.barrier_newton(w, t) else {
-                self.barrier_t = t;
-                return (met(certified), steps);
-            };
-            steps += 1;
-            inner += 1;
-            // Step: stay strictly inside, then Armijo on the barrier function.
-            let b0 = self.barrier_value(&self.yb, w, t);
-            let mut alpha = 1.0;
-            let mut moved = false;
-            for _ in 0..60 {
-                for j in 0..2 * n {
-                    self.y_try[j] = self.yb[j] + alpha * self.dir[j];
-                }
-                let bt = self.barrier_value(&self.y_try, w, t);
-                if bt.is_finite() && bt <= b0 - 0.25 * alpha * dec2 {
-                    moved = true;
-                    break;
-                }
-                alpha *= 0.5;
-            }
-            if moved {
-                core::mem::swap(&mut self.yb, &mut self.y_try);
-            }
-            if !moved || dec2 <= 1e-3 || inner >= 8 {
-                let f = self.problem.objective_solver(&self.yb, w);
-                if dec2 <= 1e-3 {
-                    // Near the central path: F - F* <= nu / t (to first order in dec).
-                    certified = certified.min(nu / (t * f.max(1e-12)));
-                }
-                if nu / t <= tolerance * f.max(1e-12) {
-                    self.barrier_t = t;
-                    return (true, steps);
-                }
-                t *= 20.0;
-                inner = 0;
-            }
-        }
-    }
-
-    /// The barrier function at `y`, `+inf` outside the sets' interiors.
-    fn barrier_value(&self, y: &[f64], w: &Vec6, t: f64) -> f64 {
-        let p = &self.problem;
-        let mut b = t * p.objective_solver(y, w);
-        // The slacks' logarithms as the logarithm of their product, rescaled before it could
-        // leave the floating-point range: one `log` per evaluation instead of one per slack
-        // (measured: the logs were most of a barrier step).
-        let mut prod = 1.0_f64;
-        let mut take = |q: f64, b: &mut f64| {
-            prod *= q;
-            if !(1e-150..=1e150).contains(&prod) {
-                *b -= libm::log(prod);
-                prod = 1.0;
-            }
-        };
-        for i in 0..p.group_count() {
-            let s = p.set(i);
-            let yi = [y[2 * i], y[2 * i + 1]];
-            let q = match s.kind {
-                SetKind::Zero => continue,
-                _ => s.r * s.r - yi[0] * yi[0] - yi[1] * yi[1],
-            };
-            if !(q > 0.0) {
-                return f64::INFINITY;
-            }
-            take(q, &mut b);
-            match s.kind {
-                SetKind::Wedge => {
-                    let qh = -(s.n_hi[0] * yi[0] + s.n_hi[1] * yi[1]);
-                    let ql = -(s.n_lo[0] * yi[0] + s.n_lo[1] * yi[1]);
-                    if !(qh > 0.0 && ql > 0.0) {
-                        return f64::INFINITY;
-                    }
-                    take(qh, &mut b);
-                    take(ql, &mut b);
-                }
-                SetKind::Ray => {
-                    let qr = s.c[0] * yi[0] + s.c[1] * yi[1];
-                    if !(qr > 0.0) {
-                        return f64::INFINITY;
-                    }
-                    take(qr, &mut b);
-                }
-                _ => {}
-            }
-        }
-        b - libm::log(prod)
-    }
-
-    /// One Newton direction of the barrier problem at `self.yb` into `self.dir` (gradient in
-    /// `self.bgrad`); returns the squared Newton decrement.
-    fn barrier_newton(&mut self, w: &Vec6, t: f64) -> Option<f64> {
-        let p = &self.problem;
-        let n = p.group_count();
-        let ay = p.wrench_of(&self.yb);
-        let mut wr = [0.0; 6];
-        for k in 0..6 {
-            wr[k] = p.w[k] * (ay[k] - w[k]);
-        }
-        let mut s6 = Mat6::zero();
-        for k in 0..6 {
-            s6.m[k][k] = p.w_inv[k] / t;
-        }
-        for i in 0..n {
-            let set = p.set(i);
-            let yi = [self.yb[2 * i], self.yb[2 * i + 1]];
-            let c0 = &p.cols[2 * i];
-            let c1 = &p.cols[2 * i + 1];
-            if set.kind == SetKind::Zero {
-                self.bgrad[2 * i] = 0.0;
-                self.bgrad[2 * i + 1] = 0.0;
-                self.dinv[i] = [0.0; 3];
-                continue;
-            }
-            // Gradient of t F.
-            let mut g = [t * p.lambda * yi[0], t * p.lambda * yi[1]];
-            for k in 0..6 {
-                g[0] += t * c0[k] * wr[k];
-                g[1] += t * c1[k] * wr[k];
-            }
-            // Barrier gradient and Hessian (2 x 2, [h00, h01, h11]).
-            let q = set.r * set.r - yi[0] * yi[0] - yi[1] * yi[1];
-            let mut h = [
-                t * p.lambda + 2.0 / q + 4.0 * yi[0] * yi[0] / (q * q),
-                4.0 * yi[0] * yi[1] / (q * q),
-                t * p.lambda + 2.0 / q + 4.0 * yi[1] * yi[1] / (q * q),
-            ];
-            g[0] += 2.0 * yi[0] / q;
-            g[1] += 2.0 * yi[1] / q;
-            let edge = |nv: [f64; 2], qv: f64, g: &mut [f64; 2], h: &mut [f64; 3]| {
-                // -log(qv), qv = a . y with d qv / dy = -nv.
-                g[0] += nv[0] / qv;
-                g[1] += nv[1] / qv;
-                let q2 = qv * qv;
-                h[0] += nv[0] * nv[0] / q2;
-                h[1] += nv[0] * nv[1] / q2;
-                h[2] += nv[1] * nv[1] / q2;
-            };
-            match set.kind {
-                SetKind::Wedge => {
-                    let qh = -(set.n_hi[0] * yi[0] + set.n_hi[1] * yi[1]);
-                    let ql = -(set.n_lo[0] * yi[0] + set.n_lo[1] * yi[1]);
-                    edge(set.n_hi, qh, &mut g, &mut h);
-                    edge(set.n_lo, ql, &mut g, &mut h);
-                }
-                SetKind::Ray => {
-                    let qr = set.c[0] * yi[0] + set.c[1] * yi[1];
-                    edge([-set.c[0], -set.c[1]], qr, &mut g, &mut h);
-                }
-                _ => {}
-            }
-            self.bgrad[2 * i] = g[0];
-            self.bgrad[2 * i + 1] = g[1];
-            // Near a corner the rank-one terms dominate and the determinant cancels: floor it
-            // (a slightly damped direction; the line search keeps the method monotone).
-            let det = (h[0] * h[2] - h[1] * h[1]).max(1e-13 * h[0] * h[2]);
-            if !(det > 0.0) || !det.is_finite() {
-                return None;
-            }
-            let di = [h[2] / det, -h[1] / det, h[0] / det];
-            self.dinv[i] = di;
-            // S += A_i D_i^-1 A_i^T.
-            let mut m0 = [0.0; 6];
-            let mut m1 = [0.0; 6];
-            for k in 0..6 {
-                m0[k] = c0[k] * di[0] + c1[k] * di[1];
-                m1[k] = c0[k] * di[1] + c1[k] * di[2];
-            }
-            for a in 0..6 {
-                for b in 0..=a {
-                    s6.m[a][b] += m0[a] * c0[b] + m1[a] * c1[b];
-                }
-            }
-        }
-        let chol = s6.cholesky()?;
-        // z = -D^-1 g; dir = z - D^-1 A^T S^-1 A z.
-        let mut az = [0.0; 6];
-        for i in 0..n {
-            let di = self.dinv[i];
-            let (g0, g1) = (self.bgrad[2 * i], self.bgrad[2 * i + 1]);
-            let z = [-(di[0] * g0 + di[1] * g1), -(di[1] * g0 + di[2] * g1)];
-            self.dir[2 * i] = z[0];
-            self.dir[2 * i + 1] = z[1];
-            for k in 0..6 {
-                az[k] += p.cols[2 * i][k] * z[0] + p.cols[2 * i + 1][k] * z[1];
-            }
-        }
-        let v = chol.solve(&az);
-        let mut dec2 = 0.0;
-        for i in 0..n {
-            let di = self.dinv[i];
-            let a0: f64 = (0..6).map(|k| p.cols[2 * i][k] * v[k]).sum();
-            let a1: f64 = (0..6).map(|k| p.cols[2 * i + 1][k] * v[k]).sum();
-            self.dir[2 * i] -= di[0] * a0 + di[1] * a1;
-            self.dir[2 * i + 1] -= di[1] * a0 + di[2] * a1;
-            dec2 -=
-                self.bgrad[2 * i] * self.dir[2 * i] + self.bgrad[2 * i + 1] * self.dir[2 * i + 1];
-        }
-        if !dec2.is_finite() {
-            return None;
-        }
-        Some(dec2)
     }
 }
 
@@ -1111,17 +865,12 @@ impl Allocator for Realtime {
             mat: vec![0.0; n * n],
             rhs: vec![0.0; n],
             step: vec![0.0; n],
-            yb: vec![0.0; 2 * n],
-            bgrad: vec![0.0; 2 * n],
-            dir: vec![0.0; 2 * n],
-            dinv: vec![[0.0; 3]; n],
+            interior: Interior::new(n),
             max_iterations: settings.max_iterations,
             polish_iterations: 10,
-            barrier_iterations: 60,
-            barrier_tolerance: 1e-9,
-            barrier_tolerance_loose: 1e-5,
-            barrier_t: 1.0,
-            barrier_tolerance_accept: 1e-8,
+            interior_iterations: 30,
+            interior_tolerance: 1e-9,
+            interior_tolerance_loose: 1e-5,
             line_search_max: settings.line_search_max,
             tol_rel: settings.gap_tolerance_rel,
             tol_abs: settings.gap_tolerance_abs,
@@ -1178,5 +927,112 @@ impl Allocator for Realtime {
         self.problem.reset(tilts_rad)?;
         self.have_prev = false;
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn vehicles() -> [(&'static str, Vehicle); 4] {
+        let toml = |s: &str| Vehicle::from_toml_str(s).unwrap();
+        [
+            ("bodie2019", Vehicle::bodie2019()),
+            (
+                "hexa_fixed_tilt",
+                toml(include_str!("../tests/vehicles/hexa_fixed_tilt.toml")),
+            ),
+            (
+                "quad_tilt_arms",
+                toml(include_str!("../tests/vehicles/quad_tilt_arms.toml")),
+            ),
+            (
+                "octo_tilt_rotor",
+                toml(include_str!("../tests/vehicles/octo_tilt_rotor.toml")),
+            ),
+        ]
+    }
+
+    /// The interior-point fallback alone, cold-started from the clipped pseudo-inverse (a worse
+    /// start than the primal method's point it gets in a call) on every active call of random
+    /// wrenches, with and without the rate limit on four geometries, certifies the tight gap
+    /// within its cap, and its objective agrees with the primal method's certified optimum
+    /// (two independent certificates of the same value).
+    #[test]
+    fn the_interior_point_certifies_from_a_cold_start() {
+        let mut seed = 0x1e57_u64;
+        let mut sym = move || {
+            seed = seed
+                .wrapping_mul(6_364_136_223_846_793_005)
+                .wrapping_add(1_442_695_040_888_963_407);
+            ((seed >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
+        };
+        for (name, v) in vehicles() {
+            for dt in [0.0, v.control_period_s()] {
+                let settings = AllocatorSettings {
+                    dt_s: dt,
+                    ..AllocatorSettings::default()
+                };
+                let mut rt = Realtime::new(&v, &settings).unwrap();
+                let mut out = rt.new_output();
+                let (mut active, mut most) = (0, 0);
+                for k in 0..450 {
+                    let s = [10.0, 40.0, 150.0][k % 3];
+                    let w = [
+                        s * sym(),
+                        s * sym(),
+                        v.weight_n() + s * sym(),
+                        0.1 * s * sym(),
+                        0.1 * s * sym(),
+                        0.1 * s * sym(),
+                    ];
+                    if rt.revision != rt.problem.revision {
+                        rt.refresh();
+                    }
+                    if rt.problem.begin(&w, &out, &mut rt.y).unwrap() {
+                        active += 1;
+                        rt.y_try.copy_from_slice(&rt.y);
+                        rt.problem.project_all(&mut rt.y_try);
+                        rt.interior.start(&rt.problem, &w, &rt.y_try);
+                        let blocks = Blocks {
+                            g_blocks: &rt.g_blocks,
+                            gram: &rt.gram,
+                        };
+                        let cap = rt.interior_iterations;
+                        let (ok, it) = rt.interior.solve(&rt.problem, &w, blocks, 0.0, 1e-9, cap);
+                        assert!(
+                            ok,
+                            "{name} dt {dt} call {k}: not certified in {it} iterations"
+                        );
+                        most = most.max(it);
+                        let f_ipm = rt.problem.objective_solver(&rt.interior.y, &w);
+                        // `begin` left `P w` in `y`, where the call's own path starts.
+                        let (_, _, cert) = rt.solve_active(&w);
+                        let f = rt.problem.objective_solver(&rt.y, &w);
+                        assert_ne!(cert, Certificate::None, "{name} dt {dt} call {k}");
+                        assert!(f_ipm - f <= 1e-9 * f_ipm + 1e-18, "{name}: {f_ipm} vs {f}");
+                        // The call's certificate bounds its value: 1e-13 relative (1e-9 when
+                        // its own fallback ended in the interior point).
+                        let tol = if cert == Certificate::Barrier {
+                            1e-9
+                        } else {
+                            1e-12
+                        };
+                        assert!(
+                            f - f_ipm <= tol * f + 1e-18,
+                            "{name}: {f} vs {f_ipm} {cert:?}"
+                        );
+                    }
+                    // Advance the tilts as a call does.
+                    rt.allocate(&w, &mut out);
+                }
+                assert!(active > 100, "{name} dt {dt}: {active} active calls");
+                // Measured: at most 14, 22, 18, 17, 18, 19, 17 and 25 in these eight runs.
+                assert!(
+                    most <= rt.interior_iterations,
+                    "{name} dt {dt}: {most} iterations"
+                );
+            }
+        }
     }
 }
