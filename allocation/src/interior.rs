@@ -108,6 +108,13 @@ fn cone_step(x: [f64; 3], d: [f64; 3]) -> f64 {
     if den > 0.0 { c / den } else { f64::INFINITY }
 }
 
+/// The smaller of `a` and `b` by one comparison (`f64::min`'s NaN rule costs several
+/// instructions; a NaN `b` is ignored here, and the caller checks the final step).
+#[inline]
+fn lower(a: f64, b: f64) -> f64 {
+    if b < a { b } else { a }
+}
+
 /// The largest `alpha >= 0` with `x + alpha dx >= 0` for `x > 0`.
 #[inline]
 fn linear_step(x: f64, dx: f64) -> f64 {
@@ -233,12 +240,17 @@ impl<const N: usize> Dense<N> {
         cholesky_padded(&mut self.fac)
     }
 
-    /// `x = mat^-1 b` with one step of iterative refinement (`b` and `x` of the unpadded size).
-    fn solve(&self, b: &[f64], out: &mut [f64]) {
+    /// `x = mat^-1 b`, with one step of iterative refinement when `refine` (`b` and `x` of
+    /// the unpadded size).
+    fn solve(&self, b: &[f64], out: &mut [f64], refine: bool) {
         let m = b.len();
         let mut x = [0.0; N];
         x[..m].copy_from_slice(b);
         cholesky_padded_solve(&self.fac, &mut x);
+        if !refine {
+            out.copy_from_slice(&x[..m]);
+            return;
+        }
         let mut r = [0.0; N];
         for i in 0..m {
             let mut h = 0.0;
@@ -404,7 +416,7 @@ impl Interior {
             }
             // Affine step: d_s = -l o l, so l <> d_s = -l.
             self.combined_rhs(p, 0.0, false);
-            self.solve_newton(p);
+            self.solve_newton(p, false);
             let alpha_aff = self.multiplier_step(p);
             let mu_aff = self.trial_complementarity(p, alpha_aff) / m as f64;
             let ratio = (mu_aff / mu).clamp(0.0, 1.0);
@@ -412,7 +424,7 @@ impl Interior {
             self.corrections(p);
             // Combined step: centring and Mehrotra's second-order correction.
             self.combined_rhs(p, sigma_mu, true);
-            self.solve_newton(p);
+            self.solve_newton(p, true);
             let alpha = STEP_FRACTION * self.multiplier_step(p);
             if !(alpha.is_finite() && alpha > 0.0) {
                 return (false, it);
@@ -591,19 +603,24 @@ impl Interior {
         }
     }
 
-    /// `dy = M^-1 b` with the factor, and one step of iterative refinement against `M`.
-    fn solve_newton(&mut self, p: &ReferenceProblem) {
+    /// `dy = M^-1 b` with the factor, and one step of iterative refinement against `M` when
+    /// `refine` (the combined step's: the affine one only sets the centring and the
+    /// correction).
+    fn solve_newton(&mut self, p: &ReferenceProblem, refine: bool) {
         let m = 2 * p.group_count();
         if m <= 12 {
-            self.d12.solve(&self.b[..m], &mut self.dy[..m]);
+            self.d12.solve(&self.b[..m], &mut self.dy[..m], refine);
             return;
         }
         if m <= 16 {
-            self.d16.solve(&self.b[..m], &mut self.dy[..m]);
+            self.d16.solve(&self.b[..m], &mut self.dy[..m], refine);
             return;
         }
         self.dy.copy_from_slice(&self.b);
         cholesky_solve_in_place(&self.fac, m, &mut self.dy);
+        if !refine {
+            return;
+        }
         // r = b - M dy from the lower triangle.
         for r in 0..m {
             let mut h = 0.0;
@@ -645,8 +662,8 @@ impl Interior {
             self.dz[i][0] = dzc[0];
             self.dz[i][1] = dzc[1];
             self.dz[i][2] = dzc[2];
-            alpha = alpha.min(cone_step([s.r, yi[0], yi[1]], [0.0, di[0], di[1]]));
-            alpha = alpha.min(cone_step([zi[0], zi[1], zi[2]], dzc));
+            alpha = lower(alpha, cone_step([s.r, yi[0], yi[1]], [0.0, di[0], di[1]]));
+            alpha = lower(alpha, cone_step([zi[0], zi[1], zi[2]], dzc));
             let (a, k) = self.lin[i];
             for e in 0..k {
                 let we = g.w_lin[e];
@@ -654,8 +671,8 @@ impl Interior {
                 let gd = -dot2(a[e], di);
                 let dze = (gd / we + self.dz[i][3 + e]) / we;
                 self.dz[i][3 + e] = dze;
-                alpha = alpha.min(linear_step(dot2(a[e], yi), -gd));
-                alpha = alpha.min(linear_step(zi[3 + e], dze));
+                alpha = lower(alpha, linear_step(dot2(a[e], yi), -gd));
+                alpha = lower(alpha, linear_step(zi[3 + e], dze));
             }
         }
         alpha
