@@ -233,6 +233,11 @@ pub(crate) struct Primal {
     /// the joint Newton step says stay), which is not released again in this call.
     released: Vec<bool>,
     pinned: Vec<bool>,
+    /// Early releases (see `release_steepest_arc`) are off for the rest of the call once one
+    /// was sent straight back by the next step (`early` marks the arc released early since
+    /// the last accepted step).
+    no_early: bool,
+    early: Vec<bool>,
     y_try: Vec<f64>,
     grad: Vec<[f64; 2]>,
     /// Variables per group: count (0, 1 or 2), their `J` columns (2-vectors) and the index of
@@ -262,6 +267,8 @@ impl Primal {
             cert_mu: vec![0.0; n],
             released: vec![false; n],
             pinned: vec![false; n],
+            no_early: false,
+            early: vec![false; n],
             y_try: vec![0.0; 2 * n],
             grad: vec![[0.0; 2]; n],
             var_count: vec![0; n],
@@ -383,6 +390,9 @@ impl Primal {
     /// Releases the one arc whose multiplier is the most negative (the steepest descent into
     /// its disc), except a pinned one. Returns true when it released one.
     fn release_steepest_arc(&mut self, p: &ReferenceProblem) -> bool {
+        if self.no_early {
+            return false;
+        }
         let mut best: Option<(usize, f64)> = None;
         for i in 0..p.group_count() {
             if self.mode[i] != PMode::Arc || self.pinned[i] {
@@ -400,6 +410,7 @@ impl Primal {
         if let Some((i, _)) = best {
             self.mode[i] = PMode::Free;
             self.released[i] = true;
+            self.early[i] = true;
             true
         } else {
             false
@@ -423,7 +434,9 @@ impl Primal {
             self.mode[i] = classify(p.set(i), [self.y[2 * i], self.y[2 * i + 1]]);
             self.released[i] = false;
             self.pinned[i] = false;
+            self.early[i] = false;
         }
+        self.no_early = false;
         let (mut f, mut wr) = Self::objective(p, &self.y, w);
         let mut iterations = 0;
         let mut stalled = false;
@@ -655,6 +668,12 @@ impl Primal {
                         if self.released[i] {
                             self.pinned[i] = true;
                         }
+                        // An early release sent straight back: on near-degenerate calls the
+                        // next arc's was too, after every accepted step (measured: eight in a
+                        // row, each a wasted factorization).
+                        if self.early[i] {
+                            self.no_early = true;
+                        }
                         self.mode[i] = m;
                         self.snap(p, i);
                     }
@@ -678,6 +697,7 @@ impl Primal {
                     // F decreased: the point a pin guarded against returning to is left.
                     early_tried = false;
                     self.released[..n].fill(false);
+                    self.early[..n].fill(false);
                     self.pinned[..n].fill(false);
                     continue;
                 }
@@ -721,6 +741,7 @@ impl Primal {
                     accepted = true;
                     early_tried = false;
                     self.released[..n].fill(false);
+                    self.early[..n].fill(false);
                     self.pinned[..n].fill(false);
                     break;
                 }
