@@ -126,13 +126,14 @@
 //! wrenches that saturate some groups (the solution then rests on the tiny `lambda`, and the
 //! arcs' multipliers are of its order) leave Newton a quadratic region of almost no size:
 //! the second-order correction cures most, the stall rule sends the rest to the fallbacks,
-//! which are slower per step, and some end in the barrier (on the test vehicles, up to 0.5%
-//! of random calls on the eight-group one with the rate limit; a few in ten thousand on the
-//! paper's vehicle). Cold starts on independent
-//! random wrenches far outside the attainable set take about 6 Newton steps at about 0.35 us
-//! each: above the 1.5 us target at p50. The worst case is bounded by the caps but not
-//! small: a barrier call takes 70-90 steps at 0.55-0.75 us, just under 50 us
-//! (`worst_case_us` of `omav bench`), and the caps bound it at about twice that.
+//! which are slower per step (on the test vehicles about 1% of random calls on the
+//! eight-group one with the rate limit, a few in ten thousand on the paper's vehicle). Cold
+//! starts on independent random wrenches far outside the attainable set take about 6 Newton
+//! steps at about 0.35 us each: above the 1.5 us target at p50. The worst case is bounded by
+//! the caps but not small: the hardest call found runs the primal method to its cap, then
+//! the dual and the interior point (whose iterations cost about 15k instructions, roughly
+//! 1.2-1.5 us): 41 steps in about 35 us (`worst_case_us` of `omav bench`); the caps (86
+//! steps) bound it at about twice that.
 //!
 //! ## Tilts, idle speed, priorities, faults
 //! - Tilts are continuous: `a = a_prev + atan2(sin(a - a_prev), cos(a - a_prev))` never jumps

@@ -90,7 +90,9 @@ fn the_cap_is_the_documented_sum() {
 }
 
 /// The primal method itself certifies nearly every call, with and without the rate limit,
-/// on every geometry: the dual and barrier fallbacks are for rare near-degenerate problems.
+/// on every geometry: the dual and interior-point fallbacks are for rare near-degenerate
+/// problems (the interior point's certificate is [`Certificate::Barrier`]; until session 4 it
+/// was a log-barrier method's, hence the name).
 /// (Each bound failed before its fix: a ray's line counted as an active edge in the
 /// certificate's rounding term, so no call of the fixed-tilt vehicle was certified by the
 /// primal bound; an anti-cycling pin never cleared and a step blocked a rounding hair from
@@ -100,12 +102,13 @@ fn the_cap_is_the_documented_sum() {
 #[test]
 fn the_primal_method_certifies_nearly_every_call() {
     // (vehicle, dt > 0, most fallback certificates allowed, most barrier ones), of 1500 calls.
-    // Measured at this commit: 0/0, 2/0, 0/0, 0/0, 0/0, 1/1, 3/0, 15/5; before the three
-    // fixes: 0/0, 305/149, 1284/49, 1284/49, 35/26, 10/10, 32/25, 601/456; with the fixes but
-    // without the second-order correction of crawling steps: the quadrotor without the rate
-    // limit 9/9, the eight-group vehicle 8/1 and 39/29. What is left are near-degenerate
-    // problems (attainable wrenches whose optimum rests on lambda with some group at a limit)
-    // on the eight-group vehicle.
+    // Measured with the interior point and the early releases off after a bounce: 0/0, 3/0,
+    // 0/0, 0/0, 0/0, 0/0, 4/0, 14/7; with the log barrier before them: 0/0, 2/0, 0/0, 0/0,
+    // 0/0, 1/1, 3/0, 15/5; before the three fixes: 0/0, 305/149, 1284/49, 1284/49, 35/26,
+    // 10/10, 32/25, 601/456; with the fixes but without the second-order correction of
+    // crawling steps: the quadrotor without the rate limit 9/9, the eight-group vehicle 8/1
+    // and 39/29. What is left are near-degenerate problems (attainable wrenches whose optimum
+    // rests on lambda with some group at a limit) on the eight-group vehicle.
     let cases = [
         ("bodie2019", false, 5, 2),
         ("bodie2019", true, 15, 3),
