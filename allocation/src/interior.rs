@@ -580,9 +580,7 @@ impl Interior {
                 // -G^T x for the cone: (x1, x2).
                 b[0] += wu[1];
                 b[1] += wu[2];
-                self.dz[i][0] = u[0];
-                self.dz[i][1] = u[1];
-                self.dz[i][2] = u[2];
+                self.dz[i][..3].copy_from_slice(&u);
                 let (a, k) = self.lin[i];
                 for e in 0..k {
                     let le = g.l_lin[e];
@@ -659,9 +657,7 @@ impl Interior {
             let u = [self.dz[i][0], self.dz[i][1], self.dz[i][2]];
             let t = g.cone.apply_inv([0.0, -di[0], -di[1]]);
             let dzc = g.cone.apply_inv([t[0] + u[0], t[1] + u[1], t[2] + u[2]]);
-            self.dz[i][0] = dzc[0];
-            self.dz[i][1] = dzc[1];
-            self.dz[i][2] = dzc[2];
+            self.dz[i][..3].copy_from_slice(&dzc);
             alpha = lower(alpha, cone_step([s.r, yi[0], yi[1]], [0.0, di[0], di[1]]));
             alpha = lower(alpha, cone_step([zi[0], zi[1], zi[2]], dzc));
             let (a, k) = self.lin[i];
@@ -715,9 +711,7 @@ impl Interior {
             let a_s = g.cone.apply_inv([0.0, di[0], di[1]]);
             let a_z = g.cone.apply([dz[0], dz[1], dz[2]]);
             let c = jordan(a_s, a_z);
-            self.corr[i][0] = c[0];
-            self.corr[i][1] = c[1];
-            self.corr[i][2] = c[2];
+            self.corr[i][..3].copy_from_slice(&c);
             let (a, k) = self.lin[i];
             for e in 0..k {
                 let we = g.w_lin[e];
