@@ -71,6 +71,14 @@ pub(crate) struct Blocks<'a> {
     pub(crate) gram: &'a [[f64; 4]],
 }
 
+/// A run's cap on Newton steps and its gap tolerance (`tol_abs + tol_rel F`).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Limits {
+    pub(crate) max_it: u32,
+    pub(crate) tol_abs: f64,
+    pub(crate) tol_rel: f64,
+}
+
 /// Result of a run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub(crate) enum PrimalOutcome {
@@ -127,6 +135,18 @@ fn edge_crossing(set: &GroupSet, y: [f64; 2], dy: [f64; 2], hi: bool) -> Option<
 #[inline]
 fn dot(a: [f64; 2], b: [f64; 2]) -> f64 {
     a[0] * b[0] + a[1] * b[1]
+}
+
+/// The group count: `NG` when compiled for it, else the problem's.
+#[inline(always)]
+fn groups<const NG: usize>(p: &ReferenceProblem) -> usize {
+    if NG > 0 { NG } else { p.group_count() }
+}
+
+/// [`groups`] from a buffer's length (the buffers are sized for the problem's groups).
+#[inline(always)]
+fn groups_of<const NG: usize>(len: usize) -> usize {
+    if NG > 0 { NG } else { len }
 }
 
 /// `t` scaled onto the circle of radius `r` (unchanged at the origin): the arcs' retraction.
@@ -255,6 +275,8 @@ pub(crate) struct Primal {
     /// The second-order correction's step (restricted variables) and point.
     soc_step: Vec<f64>,
     soc_y: Vec<f64>,
+    /// `A^T W A + lambda I` as 12 x 12 rows for six groups (set by [`Self::set_hessian`]).
+    h12: [[f64; 12]; 12],
 }
 
 impl Primal {
@@ -281,19 +303,33 @@ impl Primal {
             group_block: vec![(f64::INFINITY, PMode::Free); n],
             soc_step: vec![0.0; k],
             soc_y: vec![0.0; 2 * n],
+            h12: [[0.0; 12]; 12],
+        }
+    }
+
+    /// `A^T W A + lambda I` from its 2 x 2 blocks `gram[i n + j]`, as rows, for six groups
+    /// (the compiled count of [`Self::solve`]).
+    pub(crate) fn set_hessian(&mut self, n: usize, gram: &[[f64; 4]]) {
+        if n != 6 {
+            return;
+        }
+        for (r, row) in self.h12.iter_mut().enumerate() {
+            for (c, x) in row.iter_mut().enumerate() {
+                *x = gram[(r / 2) * n + c / 2][2 * (r % 2) + c % 2];
+            }
         }
     }
 
     /// `F(y)` and `W (A y - w)`.
     #[inline]
-    fn objective(p: &ReferenceProblem, y: &[f64], w: &Vec6) -> (f64, Vec6) {
-        p.objective_and_residual(y, w)
+    fn objective<const NG: usize>(p: &ReferenceProblem, y: &[f64], w: &Vec6) -> (f64, Vec6) {
+        p.objective_and_residual_n::<NG>(y, w)
     }
 
     /// Gradients per group and the arc multipliers at `self.y`.
-    fn gradients(&mut self, p: &ReferenceProblem, wr: &Vec6) {
+    fn gradients<const NG: usize>(&mut self, p: &ReferenceProblem, wr: &Vec6) {
         // Slices of exact length let the compiler drop the bounds checks in the loop.
-        let n = p.group_count();
+        let n = groups::<NG>(p);
         let (cols, sets, y) = (&p.cols[..2 * n], &p.sets[..n], &self.y[..2 * n]);
         let (grad, mu, mode) = (&mut self.grad[..n], &mut self.mu[..n], &self.mode[..n]);
         for i in 0..n {
@@ -313,9 +349,9 @@ impl Primal {
     /// Releases the constraints whose multipliers are negative beyond tolerance (at a
     /// solution of the restricted problem), except on pinned groups. Returns true when some
     /// mode changed.
-    fn release(&mut self, p: &ReferenceProblem) -> bool {
+    fn release<const NG: usize>(&mut self, p: &ReferenceProblem) -> bool {
         let mut changed = false;
-        for i in 0..p.group_count() {
+        for i in 0..groups::<NG>(p) {
             let set = p.set(i);
             let g = self.grad[i];
             let tol = 1e-9 * (sqrt(dot(g, g)) + p.lambda * set.r) + 1e-300;
@@ -389,12 +425,12 @@ impl Primal {
 
     /// Releases the one arc whose multiplier is the most negative (the steepest descent into
     /// its disc), except a pinned one. Returns true when it released one.
-    fn release_steepest_arc(&mut self, p: &ReferenceProblem) -> bool {
+    fn release_steepest_arc<const NG: usize>(&mut self, p: &ReferenceProblem) -> bool {
         if self.no_early {
             return false;
         }
         let mut best: Option<(usize, f64)> = None;
-        for i in 0..p.group_count() {
+        for i in 0..groups::<NG>(p) {
             if self.mode[i] != PMode::Arc || self.pinned[i] {
                 continue;
             }
@@ -417,19 +453,39 @@ impl Primal {
         }
     }
 
-    /// Runs from `self.y` (feasible) with modes from [`classify`]; at most `max_it` Newton
-    /// steps. Returns the outcome and the steps taken.
+    /// Runs from `self.y` (feasible) with modes from [`classify`]; at most `limits.max_it`
+    /// Newton steps. Returns the outcome and the steps taken.
     pub(crate) fn solve(
         &mut self,
         p: &ReferenceProblem,
         w: &Vec6,
-        max_it: u32,
-        tol_abs: f64,
-        tol_rel: f64,
+        limits: Limits,
         blocks: Blocks<'_>,
     ) -> (PrimalOutcome, u32) {
+        // Six groups (the paper's vehicle and other hexarotors) at a compiled count: fixed
+        // loop bounds, no bounds checks in the per-group loops (measured with the assembly
+        // below: 11% fewer instructions on the bench's saturated wrenches).
+        if p.group_count() == 6 {
+            self.solve_n::<6>(p, w, limits, blocks)
+        } else {
+            self.solve_n::<0>(p, w, limits, blocks)
+        }
+    }
+
+    fn solve_n<const NG: usize>(
+        &mut self,
+        p: &ReferenceProblem,
+        w: &Vec6,
+        limits: Limits,
+        blocks: Blocks<'_>,
+    ) -> (PrimalOutcome, u32) {
+        let Limits {
+            max_it,
+            tol_abs,
+            tol_rel,
+        } = limits;
         let Blocks { g_blocks, gram } = blocks;
-        let n = p.group_count();
+        let n = groups::<NG>(p);
         for i in 0..n {
             self.mode[i] = classify(p.set(i), [self.y[2 * i], self.y[2 * i + 1]]);
             self.released[i] = false;
@@ -437,7 +493,7 @@ impl Primal {
             self.early[i] = false;
         }
         self.no_early = false;
-        let (mut f, mut wr) = Self::objective(p, &self.y, w);
+        let (mut f, mut wr) = Self::objective::<NG>(p, &self.y, w);
         let mut iterations = 0;
         let mut stalled = false;
         // Consecutive accepted steps that decreased F by less than SLOW_DECREASE of it while the
@@ -451,7 +507,7 @@ impl Primal {
         // The current point was reached by an accepted Newton step.
         let mut after_step = false;
         loop {
-            self.gradients(p, &wr);
+            self.gradients::<NG>(p, &wr);
             // Variables per group (their J columns) and the reduced gradient `-J^T grad F`.
             // The reduced gradient comes first: at a KKT-tight point reached by a Newton step
             // the certificate is tried before another factorization (its bound includes any
@@ -495,7 +551,7 @@ impl Primal {
             let scale = max_abs(self.grad[..n].as_flattened());
             let kkt_tight = reduced <= KKT_REL * scale;
             ratio = reduced / scale.max(1e-300);
-            if kkt_tight && after_step && self.gap_bound(p, g_blocks) <= tol {
+            if kkt_tight && after_step && self.gap_bound_n::<NG>(p, g_blocks) <= tol {
                 return (PrimalOutcome::Certified, iterations);
             }
             after_step = false;
@@ -503,18 +559,18 @@ impl Primal {
             if k > 0 {
                 // One compiled size per variable count: fixed bounds, no padding work.
                 let solved = match k {
-                    1 => self.newton_fixed::<1>(n, gram, k, slow >= 1),
-                    2 => self.newton_fixed::<2>(n, gram, k, slow >= 1),
-                    3 => self.newton_fixed::<3>(n, gram, k, slow >= 1),
-                    4 => self.newton_fixed::<4>(n, gram, k, slow >= 1),
-                    5 => self.newton_fixed::<5>(n, gram, k, slow >= 1),
-                    6 => self.newton_fixed::<6>(n, gram, k, slow >= 1),
-                    7 => self.newton_fixed::<7>(n, gram, k, slow >= 1),
-                    8 => self.newton_fixed::<8>(n, gram, k, slow >= 1),
-                    9 => self.newton_fixed::<9>(n, gram, k, slow >= 1),
-                    10 => self.newton_fixed::<10>(n, gram, k, slow >= 1),
-                    11 => self.newton_fixed::<11>(n, gram, k, slow >= 1),
-                    12 => self.newton_fixed::<KFIX>(n, gram, k, slow >= 1),
+                    1 => self.newton_fixed::<1, NG>(gram, k, slow >= 1),
+                    2 => self.newton_fixed::<2, NG>(gram, k, slow >= 1),
+                    3 => self.newton_fixed::<3, NG>(gram, k, slow >= 1),
+                    4 => self.newton_fixed::<4, NG>(gram, k, slow >= 1),
+                    5 => self.newton_fixed::<5, NG>(gram, k, slow >= 1),
+                    6 => self.newton_fixed::<6, NG>(gram, k, slow >= 1),
+                    7 => self.newton_fixed::<7, NG>(gram, k, slow >= 1),
+                    8 => self.newton_fixed::<8, NG>(gram, k, slow >= 1),
+                    9 => self.newton_fixed::<9, NG>(gram, k, slow >= 1),
+                    10 => self.newton_fixed::<10, NG>(gram, k, slow >= 1),
+                    11 => self.newton_fixed::<11, NG>(gram, k, slow >= 1),
+                    12 => self.newton_fixed::<KFIX, NG>(gram, k, slow >= 1),
                     _ => None,
                 };
                 if let Some(ok) = solved {
@@ -523,10 +579,10 @@ impl Primal {
                     }
                 } else {
                     let mut mat = core::mem::take(&mut self.mat);
-                    self.assemble(n, gram, &mut mat[..k * k], k, false);
+                    self.assemble::<NG>(n, gram, &mut mat[..k * k], k, false);
                     let mut ok = cholesky_in_place(&mut mat[..k * k], k);
                     if !ok {
-                        self.assemble(n, gram, &mut mat[..k * k], k, true);
+                        self.assemble::<NG>(n, gram, &mut mat[..k * k], k, true);
                         ok = cholesky_in_place(&mut mat[..k * k], k);
                     }
                     if ok {
@@ -554,10 +610,10 @@ impl Primal {
             // EARLY_RELEASE of F the steepest wrong-sign arc only (measured on 20,000 random
             // saturated wrenches: mean steps 7.1 -> 6.85, the 97th percentile 13 -> 12).
             let released = if solved || dec <= 1e-4 * f.abs() {
-                self.release(p)
+                self.release::<NG>(p)
             } else if dec <= EARLY_RELEASE * f.abs() && !early_tried {
                 early_tried = true;
-                self.release_steepest_arc(p)
+                self.release_steepest_arc::<NG>(p)
             } else {
                 false
             };
@@ -678,15 +734,15 @@ impl Primal {
                         self.snap(p, i);
                     }
                 }
-                (f, wr) = Self::objective(p, &self.y, w);
+                (f, wr) = Self::objective::<NG>(p, &self.y, w);
                 continue;
             }
             // A constraint blocks the step: first try the whole step projected onto the sets
             // (it may settle several groups at once); it must decrease F like a Newton step.
             if alpha_max < 1.0 {
-                self.retract(p, 1.0);
+                self.retract::<NG>(p, 1.0);
                 p.project_all(&mut self.y_try);
-                let (ft, wt) = Self::objective(p, &self.y_try, w);
+                let (ft, wt) = Self::objective::<NG>(p, &self.y_try, w);
                 if ft <= f - 1e-4 * dec {
                     core::mem::swap(&mut self.y, &mut self.y_try);
                     f = ft;
@@ -706,14 +762,15 @@ impl Primal {
             let mut alpha = alpha_max;
             let mut accepted = false;
             for _ in 0..30 {
-                self.retract(p, alpha);
-                let (mut ft, mut wt) = Self::objective(p, &self.y_try, w);
+                self.retract::<NG>(p, alpha);
+                let (mut ft, mut wt) = Self::objective::<NG>(p, &self.y_try, w);
                 // After a slow step (the crawl of a near-degenerate optimum): the full step
                 // with a second-order correction of the retraction's curvature.
                 if alpha == 1.0
                     && k > 0
                     && slow >= 1
-                    && let Some((fs, ws)) = self.second_order_correction(p, w, k, &wr, &wt, ft)
+                    && let Some((fs, ws)) =
+                        self.second_order_correction::<NG>(p, w, k, &wr, &wt, ft)
                 {
                     ft = fs;
                     wt = ws;
@@ -749,7 +806,7 @@ impl Primal {
             }
             if !accepted {
                 // No decrease at all: the restricted problem is solved to rounding.
-                if !self.release(p) {
+                if !self.release::<NG>(p) {
                     return (PrimalOutcome::Optimal, iterations);
                 }
                 continue;
@@ -758,7 +815,7 @@ impl Primal {
                 && alpha_max < 1.0
                 && let Some((i, m)) = block
             {
-                (f, wr) = self.settle(p, w, i, m);
+                (f, wr) = self.settle::<NG>(p, w, i, m);
             }
         }
     }
@@ -767,7 +824,7 @@ impl Primal {
     /// the wrench by `e = A y_try - (A y + A dy)`; the correction `c = -H^-1 J^T A^T W e` (the
     /// step's own factorization) cancels it in the restricted variables. On success (a better
     /// point) writes it into `y_try` and returns its `F` and `W (A y - w)`.
-    fn second_order_correction(
+    fn second_order_correction<const NG: usize>(
         &mut self,
         p: &ReferenceProblem,
         w: &Vec6,
@@ -776,7 +833,7 @@ impl Primal {
         wt: &Vec6,
         ft: f64,
     ) -> Option<(f64, Vec6)> {
-        let n = p.group_count();
+        let n = groups::<NG>(p);
         let ad = p.wrench_of(self.dy[..n].as_flattened());
         let mut we = [0.0; 6];
         for j in 0..6 {
@@ -814,7 +871,7 @@ impl Primal {
             }
         }
         p.project_all(y2);
-        let (fs, ws) = Self::objective(p, y2, w);
+        let (fs, ws) = Self::objective::<NG>(p, y2, w);
         if fs < ft {
             self.y_try[..2 * n].copy_from_slice(&self.soc_y[..2 * n]);
             Some((fs, ws))
@@ -826,9 +883,9 @@ impl Primal {
     /// The Lagrangian's gradient `v_i` per group at the current point (the reduced gradient,
     /// plus any part that a multiplier of the wrong sign cannot absorb), written into `dy`,
     /// and the rounding of the active constraints in `L(y) - F(y)`.
-    fn lagrangian_gradient(&mut self, p: &ReferenceProblem) -> f64 {
+    fn lagrangian_gradient<const NG: usize>(&mut self, p: &ReferenceProblem) -> f64 {
         let mut rounding = 0.0;
-        for i in 0..p.group_count() {
+        for i in 0..groups::<NG>(p) {
             let set = p.set(i);
             let g = self.grad[i];
             let y = [self.y[2 * i], self.y[2 * i + 1]];
@@ -926,14 +983,22 @@ impl Primal {
     /// `v^T Q^-1 v = sum_i |v_i|^2 / Lambda_i - |L^-1 sum_i A_i v_i / Lambda_i|^2` with
     /// `S = W^-1 + sum_i A_i A_i^T / Lambda_i = L L^T`. Clobbers `dy`.
     pub(crate) fn gap_bound(&mut self, p: &ReferenceProblem, g_blocks: &[Mat6]) -> f64 {
-        let rounding = self.lagrangian_gradient(p);
+        if p.group_count() == 6 {
+            self.gap_bound_n::<6>(p, g_blocks)
+        } else {
+            self.gap_bound_n::<0>(p, g_blocks)
+        }
+    }
+
+    fn gap_bound_n<const NG: usize>(&mut self, p: &ReferenceProblem, g_blocks: &[Mat6]) -> f64 {
+        let rounding = self.lagrangian_gradient::<NG>(p);
         let mut s = Mat6::zero();
         for k in 0..6 {
             s.m[k][k] = p.w_inv[k];
         }
         let mut first = 0.0;
         let mut av = [0.0; 6];
-        for i in 0..p.group_count() {
+        for i in 0..groups::<NG>(p) {
             let l = p.lambda + self.cert_mu[i];
             s.add_scaled(&g_blocks[i], 1.0 / l);
             let v = self.dy[i];
@@ -957,7 +1022,15 @@ impl Primal {
     /// from the Gram blocks `gram[i n + j] = A_i^T W A_j (+ lambda I on the diagonal)`
     /// (row-major 2 x 2). The arc curvature is the multiplier `mu_i` (the Riemannian Hessian's
     /// term), clamped at 0 when `clamp` (the fallback when it makes the system indefinite).
-    fn assemble(&self, n: usize, gram: &[[f64; 4]], m: &mut [f64], ld: usize, clamp: bool) {
+    fn assemble<const NG: usize>(
+        &self,
+        n: usize,
+        gram: &[[f64; 4]],
+        m: &mut [f64],
+        ld: usize,
+        clamp: bool,
+    ) {
+        let n = if NG > 0 { NG } else { n };
         let (count, dirs, offset) = (
             &self.var_count[..n],
             &self.var_dirs[..n],
@@ -1011,9 +1084,8 @@ impl Primal {
     /// The Newton step into `step` for exactly `N = k` variables (a compiled size each); the
     /// arc curvature with the true multipliers, clamped if that is indefinite. `Some(false)`
     /// when neither factors, `None` when `k != N`.
-    fn newton_fixed<const N: usize>(
+    fn newton_fixed<const N: usize, const NG: usize>(
         &mut self,
-        n: usize,
         gram: &[[f64; 4]],
         k: usize,
         keep_factor: bool,
@@ -1022,8 +1094,52 @@ impl Primal {
             return None;
         }
         let mut m = [[0.0; N]; N];
+        // Six groups: `T = H J` (a row of 12 per variable, one axpy of its group's two rows of
+        // `H`), then `M = J^T T`; at a compiled size this is about a third of the
+        // instructions of the block-pair assembly, whose shapes branch per pair.
+        let mut t = [[0.0; 12]; N];
+        let mut vg = [0usize; N];
+        let mut vd = [[0.0; 2]; N];
+        let mut curv = [0.0; N];
+        if NG == 6 {
+            for i in 0..6 {
+                let o = self.var_offset[i];
+                match self.var_count[i] {
+                    2 if o + 1 < N => {
+                        (vg[o], vd[o]) = (i, [1.0, 0.0]);
+                        (vg[o + 1], vd[o + 1]) = (i, [0.0, 1.0]);
+                    }
+                    1 if o < N => {
+                        (vg[o], vd[o]) = (i, self.var_dirs[i][0]);
+                        if self.mode[i] == PMode::Arc {
+                            curv[o] = self.mu[i];
+                        }
+                    }
+                    _ => {}
+                }
+            }
+            for v in 0..N {
+                let g = vg[v] % 6;
+                let (r0, r1, d) = (&self.h12[2 * g], &self.h12[2 * g + 1], vd[v]);
+                for c in 0..12 {
+                    t[v][c] = d[0] * r0[c] + d[1] * r1[c];
+                }
+            }
+        }
         for clamp in [false, true] {
-            self.assemble(n, gram, m.as_flattened_mut(), N, clamp);
+            if NG == 6 {
+                for u in 0..N {
+                    let g = vg[u] % 6;
+                    let d = vd[u];
+                    for v in 0..=u {
+                        m[u][v] = d[0] * t[v][2 * g] + d[1] * t[v][2 * g + 1];
+                    }
+                    m[u][u] += if clamp && curv[u] < 0.0 { 0.0 } else { curv[u] };
+                }
+            } else {
+                let n = groups_of::<NG>(self.mode.len());
+                self.assemble::<NG>(n, gram, m.as_flattened_mut(), N, clamp);
+            }
             if cholesky_padded(&mut m) {
                 let mut x = [0.0; N];
                 x.copy_from_slice(&self.rhs[..N]);
@@ -1040,8 +1156,8 @@ impl Primal {
     }
 
     /// `y_try = retraction of y + alpha dy` per mode.
-    fn retract(&mut self, p: &ReferenceProblem, alpha: f64) {
-        let n = p.group_count();
+    fn retract<const NG: usize>(&mut self, p: &ReferenceProblem, alpha: f64) {
+        let n = groups::<NG>(p);
         let (sets, y, dy) = (&p.sets[..n], &self.y[..2 * n], &self.dy[..n]);
         let (mode, out) = (&self.mode[..n], &mut self.y_try[..2 * n]);
         for i in 0..n {
@@ -1056,10 +1172,16 @@ impl Primal {
 
     /// Gives group `i` the mode of the constraint that blocked it, puts it exactly there, and
     /// returns the new `F` and `W (A y - w)`.
-    fn settle(&mut self, p: &ReferenceProblem, w: &Vec6, i: usize, m: PMode) -> (f64, Vec6) {
+    fn settle<const NG: usize>(
+        &mut self,
+        p: &ReferenceProblem,
+        w: &Vec6,
+        i: usize,
+        m: PMode,
+    ) -> (f64, Vec6) {
         self.mode[i] = m;
         self.snap(p, i);
-        Self::objective(p, &self.y, w)
+        Self::objective::<NG>(p, &self.y, w)
     }
 
     /// Puts group `i` exactly on its (new) mode's piece.

@@ -894,7 +894,29 @@ impl ReferenceProblem {
     /// common factor).
     #[inline]
     pub(crate) fn objective_and_residual(&self, y: &[f64], w: &Vec6) -> (f64, Vec6) {
-        let ay = self.wrench_of(y);
+        self.objective_and_residual_n::<0>(y, w)
+    }
+
+    /// [`Self::objective_and_residual`] for `NG` groups at a compiled count (`0`: any), the
+    /// same arithmetic in the same order.
+    #[inline]
+    pub(crate) fn objective_and_residual_n<const NG: usize>(
+        &self,
+        y: &[f64],
+        w: &Vec6,
+    ) -> (f64, Vec6) {
+        let m = if NG > 0 {
+            2 * NG
+        } else {
+            y.len().min(self.cols.len())
+        };
+        let (cols, y) = (&self.cols[..m], &y[..m]);
+        let mut ay = [0.0; 6];
+        for j in 0..m {
+            for k in 0..6 {
+                ay[k] += cols[j][k] * y[j];
+            }
+        }
         let mut f = 0.0;
         let mut wr = [0.0; 6];
         for k in 0..6 {
@@ -902,7 +924,10 @@ impl ReferenceProblem {
             wr[k] = self.w[k] * r;
             f += 0.5 * wr[k] * r;
         }
-        let yy: f64 = y.iter().map(|v| v * v).sum();
+        let mut yy = 0.0;
+        for v in y {
+            yy += v * v;
+        }
         (f + 0.5 * self.lambda * yy, wr)
     }
 

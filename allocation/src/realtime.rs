@@ -17,7 +17,9 @@
 
 use crate::interior::Interior;
 use crate::linalg::{Chol6, Mat6, Vec6, cholesky_in_place, cholesky_solve_in_place};
-use crate::primal::{Blocks, PMode, Primal, PrimalOutcome, apex_multipliers, edge_of, half_plane};
+use crate::primal::{
+    Blocks, Limits, PMode, Primal, PrimalOutcome, apex_multipliers, edge_of, half_plane,
+};
 use crate::problem::{GroupSet, ReferenceProblem, SetKind};
 use crate::{
     AllocError, AllocationInfo, AllocationOutput, Allocator, AllocatorSettings, Certificate, Status,
@@ -262,6 +264,7 @@ impl Realtime {
             }
         }
         self.interior.set_hessian(n, &self.gram);
+        self.primal.set_hessian(n, &self.gram);
         self.have_prev = false;
         self.revision = self.problem.revision;
     }
@@ -634,9 +637,11 @@ impl Realtime {
         let (outcome, mut iterations) = self.primal.solve(
             &self.problem,
             w,
-            self.primal_iterations,
-            self.tol_abs,
-            self.tol_rel,
+            Limits {
+                max_it: self.primal_iterations,
+                tol_abs: self.tol_abs,
+                tol_rel: self.tol_rel,
+            },
             Blocks {
                 g_blocks: &self.g_blocks,
                 gram: &self.gram,
@@ -744,9 +749,11 @@ impl Realtime {
         let (outcome, it) = self.primal.solve(
             &self.problem,
             w,
-            PRIMAL_POLISH,
-            self.tol_abs,
-            self.tol_rel,
+            Limits {
+                max_it: PRIMAL_POLISH,
+                tol_abs: self.tol_abs,
+                tol_rel: self.tol_rel,
+            },
             Blocks {
                 g_blocks: &self.g_blocks,
                 gram: &self.gram,
