@@ -63,9 +63,11 @@
 //! are negative (`mu_i`, or an edge's `nu = -n . grad_i F`) are released and the iteration
 //! goes on; from a decrement of 1% of `F`, the steepest wrong-sign arc alone is released
 //! early. The start is the better (in `F`) of the clipped pseudo-inverse `Proj(P w)` and the
-//! previous step's solution. The system (M1) is assembled group pair by group pair from the
-//! precomputed 2 x 2 blocks of `A^T W A + lambda I` (`J` is the identity on a free group and
-//! one unit vector on an arc or a line) and factored at a compiled size per variable count.
+//! previous step's solution. The system (M1) is formed from the precomputed `H = A^T W A +
+//! lambda I` (`J` is the identity on a free group and one unit vector on an arc or a line):
+//! as `J^T (H J)` from `H`'s rows for six groups (run at a compiled group count), group pair
+//! by group pair from its 2 x 2 blocks otherwise; it is factored at a compiled size per
+//! variable count.
 //! A step that decreases `F` by less than 0.1% while the reduced gradient stays above a tenth
 //! of its scale is slow (a near-degenerate optimum, see the weaknesses): after one, full
 //! steps get a second-order correction (the retraction's curvature moves the wrench at
