@@ -277,6 +277,10 @@ pub(crate) struct Primal {
     soc_y: Vec<f64>,
     /// `A^T W A + lambda I` as 12 x 12 rows for six groups (set by [`Self::set_hessian`]).
     h12: [[f64; 12]; 12],
+    /// Each group's two columns interleaved, `[c0[k], c1[k]]` for `k < 6` (set by
+    /// [`Self::set_hessian`]): the gradient's two components then share one vector lane each,
+    /// in the same order of summation.
+    cols2: Vec<[[f64; 2]; 6]>,
 }
 
 impl Primal {
@@ -304,12 +308,19 @@ impl Primal {
             soc_step: vec![0.0; k],
             soc_y: vec![0.0; 2 * n],
             h12: [[0.0; 12]; 12],
+            cols2: vec![[[0.0; 2]; 6]; n],
         }
     }
 
     /// `A^T W A + lambda I` from its 2 x 2 blocks `gram[i n + j]`, as rows, for six groups
     /// (the compiled count of [`Self::solve`]).
-    pub(crate) fn set_hessian(&mut self, n: usize, gram: &[[f64; 4]]) {
+    pub(crate) fn set_hessian(&mut self, p: &ReferenceProblem, gram: &[[f64; 4]]) {
+        let n = p.group_count();
+        for (i, c) in self.cols2.iter_mut().enumerate().take(n) {
+            for k in 0..6 {
+                c[k] = [p.cols[2 * i][k], p.cols[2 * i + 1][k]];
+            }
+        }
         if n != 6 {
             return;
         }
@@ -326,24 +337,35 @@ impl Primal {
         p.objective_and_residual_n::<NG>(y, w)
     }
 
-    /// Gradients per group and the arc multipliers at `self.y`.
-    fn gradients<const NG: usize>(&mut self, p: &ReferenceProblem, wr: &Vec6) {
+    /// Gradients per group and the arc multipliers at `self.y`; returns the gradient's largest
+    /// component.
+    fn gradients<const NG: usize>(&mut self, p: &ReferenceProblem, wr: &Vec6) -> f64 {
         // Slices of exact length let the compiler drop the bounds checks in the loop.
         let n = groups::<NG>(p);
-        let (cols, sets, y) = (&p.cols[..2 * n], &p.sets[..n], &self.y[..2 * n]);
+        let (cols2, sets, y) = (&self.cols2[..n], &p.sets[..n], &self.y[..2 * n]);
         let (grad, mu, mode) = (&mut self.grad[..n], &mut self.mu[..n], &self.mode[..n]);
+        let mut scale = 0.0;
         for i in 0..n {
-            let (c0, c1) = (&cols[2 * i], &cols[2 * i + 1]);
             let yi = [y[2 * i], y[2 * i + 1]];
-            let h = columns_dot(c0, c1, wr);
+            let mut h = [0.0; 2];
+            for k in 0..6 {
+                h[0] += cols2[i][k][0] * wr[k];
+                h[1] += cols2[i][k][1] * wr[k];
+            }
             let g = [h[0] + p.lambda * yi[0], h[1] + p.lambda * yi[1]];
             grad[i] = g;
+            for x in g {
+                if x.abs() > scale {
+                    scale = x.abs();
+                }
+            }
             let r = sets[i].r;
             mu[i] = match mode[i] {
                 PMode::Arc | PMode::Corner { .. } if r > 0.0 => -dot(yi, g) / (r * r),
                 _ => 0.0,
             };
         }
+        scale
     }
 
     /// Releases the constraints whose multipliers are negative beyond tolerance (at a
@@ -507,7 +529,7 @@ impl Primal {
         // The current point was reached by an accepted Newton step.
         let mut after_step = false;
         loop {
-            self.gradients::<NG>(p, &wr);
+            let scale = self.gradients::<NG>(p, &wr);
             // Variables per group (their J columns) and the reduced gradient `-J^T grad F`.
             // The reduced gradient comes first: at a KKT-tight point reached by a Newton step
             // the certificate is tried before another factorization (its bound includes any
@@ -548,7 +570,6 @@ impl Primal {
             }
             let tol = tol_abs + tol_rel * f.abs();
             let reduced = max_abs(&self.rhs[..k]);
-            let scale = max_abs(self.grad[..n].as_flattened());
             let kkt_tight = reduced <= KKT_REL * scale;
             ratio = reduced / scale.max(1e-300);
             if kkt_tight && after_step && self.gap_bound_n::<NG>(p, g_blocks) <= tol {

@@ -264,7 +264,7 @@ impl Realtime {
             }
         }
         self.interior.set_hessian(n, &self.gram);
-        self.primal.set_hessian(n, &self.gram);
+        self.primal.set_hessian(&self.problem, &self.gram);
         self.have_prev = false;
         self.revision = self.problem.revision;
     }
