@@ -21,9 +21,10 @@
 //! `d_s = -l o l`, then the combined `d_s = -l o l + sigma mu e - (W^-1 ds_a) o (W dz_a)` with
 //! Mehrotra's `sigma = (mu_aff / mu)^3`. `G^T W^-2 G` is 2 x 2 per group (the cone's block
 //! `eta^-2 (I + 2 w w^T)` of the scaling point `w`, plus `(z_e / s_e) a_e a_e^T` per edge),
-//! added to the precomputed `A^T W A + lambda I`, and the matrix is factored dense (12 x 12 at
-//! a compiled size for up to six groups, 16 x 16 for eight) with one step of iterative
-//! refinement per solve: near the cones' boundaries the blocks span up to 1e20, and the 6 x 6
+//! added to the precomputed `A^T W A + lambda I`, and the matrix is factored dense (at a
+//! compiled size: 8 x 8 for up to four groups, 12 x 12 for six, 16 x 16 for eight) with one
+//! step of iterative refinement per solve: near the cones' boundaries the blocks span up to
+//! 1e20, and the 6 x 6
 //! Woodbury form (cheaper) lost the digits the dual residual needs (measured: Newton residuals
 //! of 1e-5 up to 1e5 relative on rate-limited calls, and runs that never certified). Steps go
 //! 0.95 of the way to the cones' boundaries (0.99 made the complementarity oscillate for 45
@@ -283,9 +284,10 @@ pub(crate) struct Interior {
     /// triangle) and its Cholesky factor.
     mat: Vec<f64>,
     fac: Vec<f64>,
-    /// For up to six (eight) groups, a compiled size: `A^T W A + lambda I` padded with the
+    /// For up to four, six or eight groups, a compiled size: `A^T W A + lambda I` padded with the
     /// identity (set once per configuration by [`Self::set_hessian`]), the Newton matrix (full)
     /// and its factor.
+    d8: Dense<8>,
     d12: Dense<12>,
     d16: Dense<16>,
     /// The refinement's residual.
@@ -311,6 +313,7 @@ impl Interior {
             scaling: vec![GroupCones::default(); n],
             mat: vec![0.0; 4 * n * n],
             fac: vec![0.0; 4 * n * n],
+            d8: Dense::new(),
             d12: Dense::new(),
             d16: Dense::new(),
             res: vec![0.0; 2 * n],
@@ -326,7 +329,9 @@ impl Interior {
     /// compiled size (vehicles of up to eight groups; larger ones assemble from `gram` per
     /// iteration).
     pub(crate) fn set_hessian(&mut self, n: usize, gram: &[[f64; 4]]) {
-        if 2 * n <= 12 {
+        if 2 * n <= 8 {
+            self.d8.set_hessian(n, gram);
+        } else if 2 * n <= 12 {
             self.d12.set_hessian(n, gram);
         } else if 2 * n <= 16 {
             self.d16.set_hessian(n, gram);
@@ -549,6 +554,9 @@ impl Interior {
             self.mat[r1 + 2 * i] += d[1];
             self.mat[r1 + 2 * i + 1] += d[2];
         }
+        if m <= 8 {
+            return self.d8.factor(&self.blocks[..n]);
+        }
         if m <= 12 {
             return self.d12.factor(&self.blocks[..n]);
         }
@@ -606,6 +614,10 @@ impl Interior {
     /// correction).
     fn solve_newton(&mut self, p: &ReferenceProblem, refine: bool) {
         let m = 2 * p.group_count();
+        if m <= 8 {
+            self.d8.solve(&self.b[..m], &mut self.dy[..m], refine);
+            return;
+        }
         if m <= 12 {
             self.d12.solve(&self.b[..m], &mut self.dy[..m], refine);
             return;
