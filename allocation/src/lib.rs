@@ -131,7 +131,7 @@
 //! which are slower per step (on the test vehicles about 1% of random calls on the
 //! eight-group one with the rate limit, a few in ten thousand on the paper's vehicle). Cold
 //! starts on independent random wrenches far outside the attainable set take about 6 Newton
-//! steps at about 0.35 us each: above the 1.5 us target at p50. The worst case is bounded by
+//! steps at about 0.3 us each: above the 1.5 us target at p50. The worst case is bounded by
 //! the caps but not small: the hardest call found runs the primal method to its cap, then
 //! the dual and the interior point (whose iterations cost about 15k instructions, roughly
 //! 1.2-1.5 us): 41 steps in about 35 us (`worst_case_us` of `omav bench`); the caps (86
