@@ -894,7 +894,12 @@ impl ReferenceProblem {
     /// common factor).
     #[inline]
     pub(crate) fn objective_and_residual(&self, y: &[f64], w: &Vec6) -> (f64, Vec6) {
-        self.objective_and_residual_n::<0>(y, w)
+        // Six groups at a compiled count (the same arithmetic, unrolled).
+        if self.n == 6 && y.len() == 12 {
+            self.objective_and_residual_n::<6>(y, w)
+        } else {
+            self.objective_and_residual_n::<0>(y, w)
+        }
     }
 
     /// [`Self::objective_and_residual`] for `NG` groups at a compiled count (`0`: any), the
