@@ -40,7 +40,7 @@
 use crate::linalg::{
     Mat6, Vec6, cholesky_in_place, cholesky_padded, cholesky_padded_solve, cholesky_solve_in_place,
 };
-use crate::primal::Blocks;
+use crate::primal::{Blocks, Limits};
 use crate::problem::{GroupSet, ReferenceProblem, SetKind};
 use alloc::vec;
 use alloc::vec::Vec;
@@ -389,17 +389,20 @@ impl Interior {
     }
 
     /// Runs from the current state until the bound on `F(y) - F*` is at most `tol_abs +
-    /// tol_rel F(y)`, or `cap` iterations. Returns (bound met, iterations); the state is kept,
+    /// tol_rel F(y)`, or `max_it` iterations. Returns (bound met, iterations); the state is kept,
     /// so a second call with a tighter tolerance resumes.
     pub(crate) fn solve(
         &mut self,
         p: &ReferenceProblem,
         w: &Vec6,
+        limits: Limits,
         blocks: Blocks<'_>,
-        tol_abs: f64,
-        tol_rel: f64,
-        cap: u32,
     ) -> (bool, u32) {
+        let Limits {
+            max_it: cap,
+            tol_abs,
+            tol_rel,
+        } = limits;
         let Blocks { g_blocks, gram } = blocks;
         let n = p.group_count();
         let mut it = 0;

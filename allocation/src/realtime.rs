@@ -671,8 +671,8 @@ impl Realtime {
         if ok {
             return self.done(w, iterations);
         }
-        // Fallback with a proven iteration bound: the interior-point method, to a loose gap
-        // first, from the primal method's point (projected: feasible).
+        // Fallback, capped: the interior-point method, to a loose gap first, from the primal
+        // method's point (projected: feasible).
         let p = &self.problem;
         self.y_try.copy_from_slice(&self.primal.y);
         p.project_all(&mut self.y_try);
@@ -680,13 +680,15 @@ impl Realtime {
         let (_, b_it) = self.interior.solve(
             &self.problem,
             w,
+            Limits {
+                max_it: self.interior_iterations,
+                tol_abs: self.tol_abs,
+                tol_rel: self.interior_tolerance_loose,
+            },
             Blocks {
                 g_blocks: &self.g_blocks,
                 gram: &self.gram,
             },
-            self.tol_abs,
-            self.interior_tolerance_loose,
-            self.interior_iterations,
         );
         iterations += b_it;
         // Polish: the interior point's iterate and multipliers put the active set in its
@@ -703,13 +705,15 @@ impl Realtime {
         let (b_ok, b_it2) = self.interior.solve(
             &self.problem,
             w,
+            Limits {
+                max_it: self.interior_iterations - b_it,
+                tol_abs: self.tol_abs,
+                tol_rel: self.interior_tolerance,
+            },
             Blocks {
                 g_blocks: &self.g_blocks,
                 gram: &self.gram,
             },
-            self.tol_abs,
-            self.interior_tolerance,
-            self.interior_iterations - b_it,
         );
         iterations += b_it2;
         self.have_prev = false;
@@ -1005,8 +1009,12 @@ mod tests {
                             g_blocks: &rt.g_blocks,
                             gram: &rt.gram,
                         };
-                        let cap = rt.interior_iterations;
-                        let (ok, it) = rt.interior.solve(&rt.problem, &w, blocks, 0.0, 1e-9, cap);
+                        let limits = Limits {
+                            max_it: rt.interior_iterations,
+                            tol_abs: 0.0,
+                            tol_rel: 1e-9,
+                        };
+                        let (ok, it) = rt.interior.solve(&rt.problem, &w, limits, blocks);
                         assert!(
                             ok,
                             "{name} dt {dt} call {k}: not certified in {it} iterations"
