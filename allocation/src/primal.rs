@@ -312,8 +312,9 @@ impl Primal {
         }
     }
 
-    /// `A^T W A + lambda I` from its 2 x 2 blocks `gram[i n + j]`, as rows, for six groups
-    /// (the compiled count of [`Self::solve`]).
+    /// Per configuration: each group's interleaved columns, and for six groups (the compiled
+    /// count of [`Self::solve`]) `A^T W A + lambda I` as rows from its 2 x 2 blocks `gram[i n +
+    /// j]`.
     pub(crate) fn set_hessian(&mut self, p: &ReferenceProblem, gram: &[[f64; 4]]) {
         let n = p.group_count();
         for (i, c) in self.cols2.iter_mut().enumerate().take(n) {
