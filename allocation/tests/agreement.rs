@@ -74,7 +74,7 @@ fn compare(
                 i1
             );
         }
-        // The barrier fallback stops strictly inside active cones, and the dual fallback
+        // The interior-point fallback stops strictly inside active cones, and the dual fallback
         // certifies the objective only: both are checked against Clarabel by the callers.
         Certificate::Barrier | Certificate::ObjectiveBound => {}
         Certificate::None => panic!("realtime left {w:?} uncertified: {i1:?}"),
