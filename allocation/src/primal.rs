@@ -31,9 +31,9 @@ const KKT_REL: f64 = 1e-8;
 /// lambda). After one slow step the full step gets a second-order correction (see
 /// `second_order_correction`); after `SLOW_STEPS` in a row the run hands over to the dual
 /// fallback. Measured on 20,000 random calls (forces 10, 40 or 150 N) per vehicle, calls that
-/// reached the last fallback (then a log barrier) without the correction -> with it: quadrotor 103 -> 5, eight-group vehicle 41 ->
-/// 21 and, with the rate limit, 377 -> 89; the paper's vehicle with the rate limit: most steps
-/// 93 -> 30.
+/// reached the last fallback (then a log barrier) without the correction -> with it:
+/// quadrotor 103 -> 5, eight-group vehicle 41 -> 21 and, with the rate limit, 377 -> 89; the
+/// paper's vehicle with the rate limit: most steps 93 -> 30.
 const SLOW_STEPS: u32 = 5;
 /// A blocking step at most this fraction of the Newton step counts as blocked at once.
 const ALPHA_AT_ONCE: f64 = 1e-12;
