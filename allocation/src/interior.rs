@@ -40,7 +40,7 @@
 use crate::linalg::{
     Mat6, Vec6, cholesky_in_place, cholesky_padded, cholesky_padded_solve, cholesky_solve_in_place,
 };
-use crate::primal::{Blocks, Limits};
+use crate::primal::{Blocks, Limits, half_inverse_form};
 use crate::problem::{GroupSet, ReferenceProblem, SetKind};
 use alloc::vec;
 use alloc::vec::Vec;
@@ -738,14 +738,8 @@ impl Interior {
     /// The certificate's bound on `F(y) - F*` (see the module docs). Needs `g` at the
     /// iterate.
     fn gap_bound(&self, p: &ReferenceProblem, g_blocks: &[Mat6]) -> f64 {
-        let mut s6 = Mat6::zero();
-        for k in 0..6 {
-            s6.m[k][k] = p.w_inv[k];
-        }
         let mut comp = 0.0;
-        let mut first = 0.0;
-        let mut av = [0.0; 6];
-        for i in 0..p.group_count() {
+        let half = half_inverse_form(p, g_blocks, p.group_count(), |i| {
             let s = p.set(i);
             let yi = [self.y[2 * i], self.y[2 * i + 1]];
             let zi = self.z[i];
@@ -765,18 +759,9 @@ impl Interior {
                     comp += ze * dot2(a[e], yi);
                 }
             }
-            s6.add_scaled(&g_blocks[i], 1.0 / l);
-            first += dot2(v, v) / l;
-            for k in 0..6 {
-                av[k] += (p.cols[2 * i][k] * v[0] + p.cols[2 * i + 1][k] * v[1]) / l;
-            }
-        }
-        let Some(chol) = s6.cholesky() else {
-            return f64::INFINITY;
-        };
-        let z = chol.forward(&av);
-        let second: f64 = z.iter().map(|x| x * x).sum();
-        comp + 0.5 * (first - second).max(0.0)
+            (v, l)
+        });
+        comp + half
     }
 }
 

@@ -133,9 +133,9 @@
 //! starts on independent random wrenches far outside the attainable set take about 6 Newton
 //! steps at about 0.3 us each: above the 1.5 us target at p50. The worst case is bounded by
 //! the caps but not small: the hardest call found runs the primal method to its cap, then
-//! the dual and the interior point (whose iterations cost about 15k instructions, roughly
-//! 1.2-1.5 us): 41 steps in about 35 us (`worst_case_us` of `omav bench`); the caps (86
-//! steps) bound it at about twice that.
+//! the dual and the interior point (whose iterations cost about 15k instructions, callgrind
+//! on its cold-start unit test; 1.2-1.5 us at the rate the primal runs): 41 steps in about
+//! 35 us (`worst_case_us` of `omav bench`); the caps (86 steps) bound it at about twice that.
 //!
 //! ## Tilts, idle speed, priorities, faults
 //! - Tilts are continuous: `a = a_prev + atan2(sin(a - a_prev), cos(a - a_prev))` never jumps

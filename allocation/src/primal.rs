@@ -143,12 +143,6 @@ fn groups<const NG: usize>(p: &ReferenceProblem) -> usize {
     if NG > 0 { NG } else { p.group_count() }
 }
 
-/// [`groups`] from a buffer's length (the buffers are sized for the problem's groups).
-#[inline(always)]
-fn groups_of<const NG: usize>(len: usize) -> usize {
-    if NG > 0 { NG } else { len }
-}
-
 /// `t` scaled onto the circle of radius `r` (unchanged at the origin): the arcs' retraction.
 #[inline]
 fn onto_circle(t: [f64; 2], r: f64) -> [f64; 2] {
@@ -184,6 +178,41 @@ fn max_abs(xs: &[f64]) -> f64 {
         }
     }
     m
+}
+
+/// `1/2 v^T Q^-1 v` for `Q = A^T W A + diag(Lambda_i I)` (the form (M3) of both the primal
+/// method's and the interior point's certificates), with `(v_i, Lambda_i)` per group from
+/// `each(i)`, `Lambda_i > 0`: by Woodbury, `sum_i |v_i|^2 / Lambda_i - |L^-1 sum_i A_i v_i /
+/// Lambda_i|^2` with `L L^T = W^-1 + sum_i A_i A_i^T / Lambda_i`. If that 6 x 6 factor fails,
+/// the first sum alone, still a bound (`Q >= diag(Lambda)`).
+#[inline]
+pub(crate) fn half_inverse_form(
+    p: &ReferenceProblem,
+    g_blocks: &[Mat6],
+    n: usize,
+    mut each: impl FnMut(usize) -> ([f64; 2], f64),
+) -> f64 {
+    let mut s = Mat6::zero();
+    for k in 0..6 {
+        s.m[k][k] = p.w_inv[k];
+    }
+    let mut first = 0.0;
+    let mut av = [0.0; 6];
+    for i in 0..n {
+        let (v, l) = each(i);
+        s.add_scaled(&g_blocks[i], 1.0 / l);
+        first += dot(v, v) / l;
+        let (c0, c1) = (&p.cols[2 * i], &p.cols[2 * i + 1]);
+        for k in 0..6 {
+            av[k] += (c0[k] * v[0] + c1[k] * v[1]) / l;
+        }
+    }
+    let Some(chol) = s.cholesky() else {
+        return 0.5 * first;
+    };
+    let z = chol.forward(&av);
+    let second: f64 = z.iter().map(|x| x * x).sum();
+    0.5 * (first - second).max(0.0)
 }
 
 /// The mode of a feasible point (boundary pieces within `1e-12 r`).
@@ -581,18 +610,18 @@ impl Primal {
             if k > 0 {
                 // One compiled size per variable count: fixed bounds, no padding work.
                 let solved = match k {
-                    1 => self.newton_fixed::<1, NG>(gram, k, slow >= 1),
-                    2 => self.newton_fixed::<2, NG>(gram, k, slow >= 1),
-                    3 => self.newton_fixed::<3, NG>(gram, k, slow >= 1),
-                    4 => self.newton_fixed::<4, NG>(gram, k, slow >= 1),
-                    5 => self.newton_fixed::<5, NG>(gram, k, slow >= 1),
-                    6 => self.newton_fixed::<6, NG>(gram, k, slow >= 1),
-                    7 => self.newton_fixed::<7, NG>(gram, k, slow >= 1),
-                    8 => self.newton_fixed::<8, NG>(gram, k, slow >= 1),
-                    9 => self.newton_fixed::<9, NG>(gram, k, slow >= 1),
-                    10 => self.newton_fixed::<10, NG>(gram, k, slow >= 1),
-                    11 => self.newton_fixed::<11, NG>(gram, k, slow >= 1),
-                    12 => self.newton_fixed::<KFIX, NG>(gram, k, slow >= 1),
+                    1 => self.newton_fixed::<1, NG>(n, gram, k, slow >= 1),
+                    2 => self.newton_fixed::<2, NG>(n, gram, k, slow >= 1),
+                    3 => self.newton_fixed::<3, NG>(n, gram, k, slow >= 1),
+                    4 => self.newton_fixed::<4, NG>(n, gram, k, slow >= 1),
+                    5 => self.newton_fixed::<5, NG>(n, gram, k, slow >= 1),
+                    6 => self.newton_fixed::<6, NG>(n, gram, k, slow >= 1),
+                    7 => self.newton_fixed::<7, NG>(n, gram, k, slow >= 1),
+                    8 => self.newton_fixed::<8, NG>(n, gram, k, slow >= 1),
+                    9 => self.newton_fixed::<9, NG>(n, gram, k, slow >= 1),
+                    10 => self.newton_fixed::<10, NG>(n, gram, k, slow >= 1),
+                    11 => self.newton_fixed::<11, NG>(n, gram, k, slow >= 1),
+                    12 => self.newton_fixed::<KFIX, NG>(n, gram, k, slow >= 1),
                     _ => None,
                 };
                 if let Some(ok) = solved {
@@ -1014,29 +1043,9 @@ impl Primal {
 
     fn gap_bound_n<const NG: usize>(&mut self, p: &ReferenceProblem, g_blocks: &[Mat6]) -> f64 {
         let rounding = self.lagrangian_gradient::<NG>(p);
-        let mut s = Mat6::zero();
-        for k in 0..6 {
-            s.m[k][k] = p.w_inv[k];
-        }
-        let mut first = 0.0;
-        let mut av = [0.0; 6];
-        for i in 0..groups::<NG>(p) {
-            let l = p.lambda + self.cert_mu[i];
-            s.add_scaled(&g_blocks[i], 1.0 / l);
-            let v = self.dy[i];
-            first += dot(v, v) / l;
-            let c0 = &p.cols[2 * i];
-            let c1 = &p.cols[2 * i + 1];
-            for k in 0..6 {
-                av[k] += (c0[k] * v[0] + c1[k] * v[1]) / l;
-            }
-        }
-        let Some(chol) = s.cholesky() else {
-            return 0.5 * first + rounding;
-        };
-        let z = chol.forward(&av);
-        let second: f64 = z.iter().map(|x| x * x).sum();
-        0.5 * (first - second).max(0.0) + rounding
+        let (dy, mu) = (&self.dy, &self.cert_mu);
+        let half = half_inverse_form(p, g_blocks, groups::<NG>(p), |i| (dy[i], p.lambda + mu[i]));
+        half + rounding
     }
 
     /// Writes the lower triangle of the restricted Hessian `J^T (A^T W A + lambda I) J +
@@ -1108,6 +1117,7 @@ impl Primal {
     /// when neither factors, `None` when `k != N`.
     fn newton_fixed<const N: usize, const NG: usize>(
         &mut self,
+        n: usize,
         gram: &[[f64; 4]],
         k: usize,
         keep_factor: bool,
@@ -1159,7 +1169,6 @@ impl Primal {
                     m[u][u] += if clamp && curv[u] < 0.0 { 0.0 } else { curv[u] };
                 }
             } else {
-                let n = groups_of::<NG>(self.mode.len());
                 self.assemble::<NG>(n, gram, m.as_flattened_mut(), N, clamp);
             }
             if cholesky_padded(&mut m) {

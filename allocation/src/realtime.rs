@@ -945,7 +945,30 @@ impl Allocator for Realtime {
 mod tests {
     use super::*;
 
-    fn vehicles() -> [(&'static str, Vehicle); 4] {
+    /// A ten-group tilt-rotor built from the eight-group one: more than the compiled sizes, so
+    /// the run-time-size paths of the primal method (`k > 12`) and the interior point (`2n >
+    /// 16`) run too.
+    fn ten_groups() -> Vehicle {
+        let mut v =
+            Vehicle::from_toml_str(include_str!("../tests/vehicles/octo_tilt_rotor.toml")).unwrap();
+        let arm = v.arms[0].clone();
+        v.arms = (0..10)
+            .map(|k| {
+                let a = core::f64::consts::TAU * (k as f64 + 0.5) / 10.0;
+                let mut m = arm.clone();
+                m.position_m = [0.35 * a.cos(), 0.35 * a.sin(), 0.0];
+                m.tilt_axis = [a.cos(), a.sin(), 0.0];
+                for r in &mut m.rotors {
+                    r.drag_sign = if k % 2 == 0 { 1.0 } else { -1.0 };
+                }
+                m
+            })
+            .collect();
+        v.name = "ten_tilt_rotor".into();
+        v
+    }
+
+    fn vehicles() -> [(&'static str, Vehicle); 5] {
         let toml = |s: &str| Vehicle::from_toml_str(s).unwrap();
         [
             ("bodie2019", Vehicle::bodie2019()),
@@ -961,12 +984,13 @@ mod tests {
                 "octo_tilt_rotor",
                 toml(include_str!("../tests/vehicles/octo_tilt_rotor.toml")),
             ),
+            ("ten_tilt_rotor", ten_groups()),
         ]
     }
 
     /// The interior-point fallback alone, cold-started from the clipped pseudo-inverse (a worse
     /// start than the primal method's point it gets in a call) on every active call of random
-    /// wrenches, with and without the rate limit on four geometries, certifies the tight gap
+    /// wrenches, with and without the rate limit on five geometries, certifies the tight gap
     /// within its cap, and its objective agrees with the primal method's certified optimum
     /// (two independent certificates of the same value).
     #[test]
@@ -986,7 +1010,7 @@ mod tests {
                 };
                 let mut rt = Realtime::new(&v, &settings).unwrap();
                 let mut out = rt.new_output();
-                let (mut active, mut most) = (0, 0);
+                let mut active = 0;
                 for k in 0..450 {
                     let s = [10.0, 40.0, 150.0][k % 3];
                     let w = [
@@ -1015,11 +1039,12 @@ mod tests {
                             tol_rel: 1e-9,
                         };
                         let (ok, it) = rt.interior.solve(&rt.problem, &w, limits, blocks);
+                        // Measured, the most iterations per vehicle and dt: 14, 22, 18, 17,
+                        // 18, 19, 17, 25, 18 and 24 (of the cap of 30).
                         assert!(
                             ok,
                             "{name} dt {dt} call {k}: not certified in {it} iterations"
                         );
-                        most = most.max(it);
                         let f_ipm = rt.problem.objective_solver(&rt.interior.y, &w);
                         // `begin` left `P w` in `y`, where the call's own path starts.
                         let (_, _, cert) = rt.solve_active(&w);
@@ -1042,11 +1067,6 @@ mod tests {
                     rt.allocate(&w, &mut out);
                 }
                 assert!(active > 100, "{name} dt {dt}: {active} active calls");
-                // Measured: at most 14, 22, 18, 17, 18, 19, 17 and 25 in these eight runs.
-                assert!(
-                    most <= rt.interior_iterations,
-                    "{name} dt {dt}: {most} iterations"
-                );
             }
         }
     }
