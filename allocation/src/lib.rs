@@ -63,7 +63,20 @@
 //! are negative (`mu_i`, or an edge's `nu = -n . grad_i F`) are released and the iteration
 //! goes on; from a decrement of 1% of `F`, the steepest wrong-sign arc alone is released
 //! early. The start is the better (in `F`) of the clipped pseudo-inverse `Proj(P w)` and the
-//! previous step's solution. The system (M1) is formed from the precomputed `H = A^T W A +
+//! previous step's solution, improved by up to four sweeps of block coordinate descent over
+//! the groups (Gauss-Seidel: each group in turn against the others' current forces):
+//!
+//! ```text
+//! y_i <- Proj_{C_i}(y_i - M_i^-1 grad_i F(y)),   M_i = A_i^T W A_i + lambda I            (M0)
+//! ```
+//!
+//! kept only when it decreases `F` (quadratic in `y_i`, so the change `g . d + d^T M_i d / 2`
+//! is exact; the Euclidean projection of the group's unconstrained minimizer is not always
+//! its constrained one, since `M_i` is not a multiple of `I`). A sweep is 6 cheap 2 x 2
+//! steps; it settles which groups saturate and turns their forces toward the optimum, so
+//! Newton starts near its quadratic region: on the bench's saturated wrenches, 6.5 Newton
+//! steps a call without the sweeps, 3.6 after four. The sweeps stop early when one moves
+//! no group by more than 1e-3 of its radius (a warm start). The system (M1) is formed from the precomputed `H = A^T W A +
 //! lambda I` (`J` is the identity on a free group and one unit vector on an arc or a line):
 //! as `J^T (H J)` from `H`'s rows for six groups (run at a compiled group count), group pair
 //! by group pair from its 2 x 2 blocks otherwise; it is factored at a compiled size per
@@ -130,8 +143,10 @@
 //! the second-order correction cures most, the stall rule sends the rest to the fallbacks,
 //! which are slower per step (on the test vehicles about 1% of random calls on the
 //! eight-group one with the rate limit, a few in ten thousand on the paper's vehicle). Cold
-//! starts on independent random wrenches far outside the attainable set take about 6 Newton
-//! steps at about 0.3 us each: above the 1.5 us target at p50. The worst case is bounded by
+//! starts on independent random wrenches far outside the attainable set take four sweeps
+//! and about 3.6 Newton steps at about 0.3 us each, plus the certificate: above the 1.5 us
+//! target at p50. The attainable wrenches that saturate some groups are also the slow tail
+//! (10 to 40 steps; the sweeps, which are plain coordinate descent, do not help them). The worst case is bounded by
 //! the caps but not small: the hardest call found runs the primal method to its cap, then
 //! the dual and the interior point (whose iterations cost about 15k instructions, callgrind
 //! on its cold-start unit test; 1.2-1.5 us at the rate the primal runs): 41 steps in about

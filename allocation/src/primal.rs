@@ -19,9 +19,10 @@ use crate::linalg::{
 const KFIX: usize = 12;
 
 /// The reduced gradient a solved restricted problem leaves, relative to the gradient's
-/// largest component (the tests' KKT tolerance is 1e-6; Newton's last step takes it from
-/// about 1e-6 to the rounding level, so this costs at most one step).
-const KKT_REL: f64 = 1e-8;
+/// largest component: a tenth of the tests' KKT tolerance, 1e-6 (Newton's last step takes it
+/// from about 1e-6 to the rounding level, so this costs at most one step; measured on 40,000
+/// of the bench's saturated wrenches, 1e-8 took 3% more steps: 267,195 against 259,418).
+const KKT_REL: f64 = 1e-7;
 
 /// The stall rule: a slow step is an accepted Newton step that decreased F by less than
 /// `SLOW_DECREASE` of it while the reduced gradient stayed above `SLOW_REDUCED` of the
@@ -43,6 +44,9 @@ const ALPHA_AT_ONCE: f64 = 1e-12;
 const EARLY_RELEASE: f64 = 1e-2;
 const SLOW_DECREASE: f64 = 1e-3;
 const SLOW_REDUCED: f64 = 0.1;
+/// A sweep of block coordinate descent that moves no group by more than this fraction of its
+/// radius ends the sweeps (a warm start from the previous step's solution).
+const SWEEP_STOP: f64 = 1e-3;
 use crate::problem::{GroupSet, ReferenceProblem, SetKind};
 use alloc::vec;
 use alloc::vec::Vec;
@@ -310,6 +314,70 @@ pub(crate) struct Primal {
     /// [`Self::set_hessian`]): the gradient's two components then share one vector lane each,
     /// in the same order of summation.
     cols2: Vec<[[f64; 2]; 6]>,
+    /// Per group: the `W`-scaled interleaved columns, and its diagonal block of the Hessian
+    /// with that block's inverse (the sweeps' data).
+    wcols2: Vec<[[f64; 2]; 6]>,
+    block: Vec<Block2>,
+}
+
+/// A group's diagonal block `M_i = A_i^T W A_i + lambda I` of the Hessian (symmetric,
+/// `[a, b, c]` for `[[a, b], [b, c]]`) and its inverse.
+#[derive(Debug, Clone, Copy, Default)]
+pub(crate) struct Block2 {
+    m: [f64; 3],
+    inv: [f64; 3],
+}
+
+impl Block2 {
+    /// From a row-major 2 x 2 Gram block (positive definite: `lambda > 0`).
+    fn new(g: [f64; 4]) -> Self {
+        let det = g[0] * g[3] - g[1] * g[2];
+        Self {
+            m: [g[0], g[1], g[3]],
+            inv: [g[3] / det, -g[1] / det, g[0] / det],
+        }
+    }
+}
+
+/// One group's step of block coordinate descent, given its gradient `g`: the group's
+/// unconstrained minimizer of `F` with the others fixed, `y_i - M_i^-1 g`, projected onto its
+/// set. `F` is quadratic in `y_i`, so the step's change of `F` is exactly `g . d + d^T M_i d /
+/// 2`; the projection is Euclidean and `M_i` is not a multiple of `I`, so a projected point can
+/// be worse, and then the group stays (the sweeps never increase `F`). Returns the change `d`.
+#[inline]
+fn block_step(set: &GroupSet, b: &Block2, y: [f64; 2], g: [f64; 2]) -> [f64; 2] {
+    let m = &b.inv;
+    let v = [
+        y[0] - (m[0] * g[0] + m[1] * g[1]),
+        y[1] - (m[1] * g[0] + m[2] * g[1]),
+    ];
+    let v = if set.kind == SetKind::Disc {
+        let n2 = dot(v, v);
+        if n2 <= set.r * set.r {
+            v
+        } else {
+            let s = set.r / sqrt(n2);
+            [v[0] * s, v[1] * s]
+        }
+    } else {
+        set.project(v).0
+    };
+    let d = [v[0] - y[0], v[1] - y[1]];
+    let m = &b.m;
+    let change =
+        dot(g, d) + 0.5 * (m[0] * d[0] * d[0] + 2.0 * m[1] * d[0] * d[1] + m[2] * d[1] * d[1]);
+    if change < 0.0 { d } else { [0.0, 0.0] }
+}
+
+/// `[c0 . v, c1 . v]` from interleaved columns.
+#[inline]
+fn columns_dot2(c: &[[f64; 2]; 6], v: &Vec6) -> [f64; 2] {
+    let mut h = [0.0; 2];
+    for k in 0..6 {
+        h[0] += c[k][0] * v[k];
+        h[1] += c[k][1] * v[k];
+    }
+    h
 }
 
 impl Primal {
@@ -338,7 +406,74 @@ impl Primal {
             soc_y: vec![0.0; 2 * n],
             h12: [[0.0; 12]; 12],
             cols2: vec![[[0.0; 2]; 6]; n],
+            wcols2: vec![[[0.0; 2]; 6]; n],
+            block: vec![Block2::default(); n],
         }
+    }
+
+    /// Block coordinate descent from `self.y` (feasible, stays feasible): up to `sweeps`
+    /// passes over the groups, each group's [`block_step`] against the others' current forces;
+    /// stops after a pass that moved no group by more than `SWEEP_STOP` of its radius.
+    pub(crate) fn sweep(&mut self, p: &ReferenceProblem, w: &Vec6, sweeps: u32) {
+        if p.group_count() == 6 && self.y.len() == 12 {
+            return self.sweep6(p, w, sweeps);
+        }
+        let n = p.group_count();
+        let (_, mut wr) = p.objective_and_residual(&self.y, w);
+        for _ in 0..sweeps {
+            let mut moved = 0.0_f64;
+            for i in 0..n {
+                let yi = [self.y[2 * i], self.y[2 * i + 1]];
+                let h = columns_dot2(&self.cols2[i], &wr);
+                let g = [h[0] + p.lambda * yi[0], h[1] + p.lambda * yi[1]];
+                let set = p.set(i);
+                let d = block_step(set, &self.block[i], yi, g);
+                moved = moved.max(dot(d, d) / (set.r * set.r).max(1e-300));
+                for (r, c) in wr.iter_mut().zip(&self.wcols2[i]) {
+                    *r += c[0] * d[0] + c[1] * d[1];
+                }
+                self.y[2 * i] = yi[0] + d[0];
+                self.y[2 * i + 1] = yi[1] + d[1];
+            }
+            if moved < SWEEP_STOP * SWEEP_STOP {
+                break;
+            }
+        }
+    }
+
+    /// [`Self::sweep`] for six groups on the stack: the gradient is kept whole and updated
+    /// from `H`'s rows (its columns) after each group, so a group's step waits on one 2 x 2
+    /// product of the previous one's instead of a residual's dot products (the sweep is a
+    /// dependency chain: its time is the chain's latency).
+    fn sweep6(&mut self, p: &ReferenceProblem, w: &Vec6, sweeps: u32) {
+        let mut y = [0.0; 12];
+        y.copy_from_slice(&self.y[..12]);
+        let (_, wr) = p.objective_and_residual_n::<6>(&y, w);
+        let mut g = [0.0; 12];
+        for i in 0..6 {
+            let h = columns_dot2(&self.cols2[i], &wr);
+            g[2 * i] = h[0] + p.lambda * y[2 * i];
+            g[2 * i + 1] = h[1] + p.lambda * y[2 * i + 1];
+        }
+        for _ in 0..sweeps {
+            let mut moved = 0.0_f64;
+            for i in 0..6 {
+                let set = &p.sets[i];
+                let yi = [y[2 * i], y[2 * i + 1]];
+                let d = block_step(set, &self.block[i], yi, [g[2 * i], g[2 * i + 1]]);
+                moved = moved.max(dot(d, d) / (set.r * set.r).max(1e-300));
+                y[2 * i] = yi[0] + d[0];
+                y[2 * i + 1] = yi[1] + d[1];
+                let (r0, r1) = (&self.h12[2 * i], &self.h12[2 * i + 1]);
+                for c in 0..12 {
+                    g[c] += r0[c] * d[0] + r1[c] * d[1];
+                }
+            }
+            if moved < SWEEP_STOP * SWEEP_STOP {
+                break;
+            }
+        }
+        self.y[..12].copy_from_slice(&y);
     }
 
     /// Per configuration: each group's interleaved columns, and for six groups (the compiled
@@ -349,7 +484,9 @@ impl Primal {
         for (i, c) in self.cols2.iter_mut().enumerate().take(n) {
             for k in 0..6 {
                 c[k] = [p.cols[2 * i][k], p.cols[2 * i + 1][k]];
+                self.wcols2[i][k] = [p.w[k] * p.cols[2 * i][k], p.w[k] * p.cols[2 * i + 1][k]];
             }
+            self.block[i] = Block2::new(gram[i * n + i]);
         }
         if n != 6 {
             return;
@@ -377,11 +514,7 @@ impl Primal {
         let mut scale = 0.0;
         for i in 0..n {
             let yi = [y[2 * i], y[2 * i + 1]];
-            let mut h = [0.0; 2];
-            for k in 0..6 {
-                h[0] += cols2[i][k][0] * wr[k];
-                h[1] += cols2[i][k][1] * wr[k];
-            }
+            let h = columns_dot2(&cols2[i], wr);
             let g = [h[0] + p.lambda * yi[0], h[1] + p.lambda * yi[1]];
             grad[i] = g;
             for x in g {

@@ -31,6 +31,12 @@ use omav_model::math::sqrt;
 
 /// Primal steps that polish a point the dual fallback certified.
 const PRIMAL_POLISH: u32 = 4;
+/// Block coordinate descent sweeps over the groups before the primal method, from its start
+/// (see the crate docs). Measured on 10,000 of the bench's saturated wrenches, mean Newton
+/// steps after 0, 2, 3, 4, 6 and 8 sweeps: 6.5, 4.3, 3.9, 3.6, 3.1, 2.8; a sweep costs about a
+/// third of a step (its groups wait on each other), and `omav bench`'s p50 over active calls
+/// was lowest from 3 to 4.
+const START_SWEEPS: u32 = 4;
 /// Armijo sufficient-increase constant.
 const ARMIJO: f64 = 1e-4;
 /// A stall at the rounding level is accepted when the gap is below this share of `F`.
@@ -634,6 +640,7 @@ impl Realtime {
                 self.primal.y.copy_from_slice(&self.y_try);
             }
         }
+        self.primal.sweep(&self.problem, w, START_SWEEPS);
         let (outcome, mut iterations) = self.primal.solve(
             &self.problem,
             w,
@@ -1067,6 +1074,80 @@ mod tests {
                     rt.allocate(&w, &mut out);
                 }
                 assert!(active > 100, "{name} dt {dt}: {active} active calls");
+            }
+        }
+    }
+
+    /// The start's block coordinate descent (M0), on every active call of random wrenches on
+    /// five geometries, with and without the rate limit: keeps every group in its set, never
+    /// raises `F`, and saves the primal method Newton steps from the clipped pseudo-inverse.
+    #[test]
+    fn the_sweeps_keep_the_start_feasible_and_save_newton_steps() {
+        let mut seed = 0x5eeb_u64;
+        let mut sym = move || {
+            seed = seed
+                .wrapping_mul(6_364_136_223_846_793_005)
+                .wrapping_add(1_442_695_040_888_963_407);
+            ((seed >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
+        };
+        for (name, v) in vehicles() {
+            for dt in [0.0, v.control_period_s()] {
+                let settings = AllocatorSettings {
+                    dt_s: dt,
+                    ..AllocatorSettings::default()
+                };
+                let mut rt = Realtime::new(&v, &settings).unwrap();
+                let mut out = rt.new_output();
+                let (mut with, mut without) = (0u32, 0u32);
+                for k in 0..300 {
+                    let s = [40.0, 150.0][k % 2];
+                    let w = [
+                        s * sym(),
+                        s * sym(),
+                        v.weight_n() + s * sym(),
+                        0.1 * s * sym(),
+                        0.1 * s * sym(),
+                        0.1 * s * sym(),
+                    ];
+                    if rt.problem.begin(&w, &out, &mut rt.y).unwrap() {
+                        let limits = Limits {
+                            max_it: rt.primal_iterations,
+                            tol_abs: rt.tol_abs,
+                            tol_rel: rt.tol_rel,
+                        };
+                        let mut start = rt.y.clone();
+                        rt.problem.project_all(&mut start);
+                        let f0 = rt.problem.objective_solver(&start, &w);
+                        rt.primal.y.copy_from_slice(&start);
+                        let blocks = Blocks {
+                            g_blocks: &rt.g_blocks,
+                            gram: &rt.gram,
+                        };
+                        without += rt.primal.solve(&rt.problem, &w, limits, blocks).1;
+                        rt.primal.y.copy_from_slice(&start);
+                        rt.primal.sweep(&rt.problem, &w, START_SWEEPS);
+                        let p = &rt.problem;
+                        for i in 0..p.group_count() {
+                            let yi = [rt.primal.y[2 * i], rt.primal.y[2 * i + 1]];
+                            let d = p.set(i).distance(yi);
+                            assert!(
+                                d <= 1e-12 * p.set(i).r,
+                                "{name} dt {dt} call {k}: {d} N out"
+                            );
+                        }
+                        let f = rt.problem.objective_solver(&rt.primal.y, &w);
+                        assert!(f <= f0, "{name} dt {dt} call {k}: F {f0} -> {f}");
+                        with += rt.primal.solve(&rt.problem, &w, limits, blocks).1;
+                    }
+                    rt.allocate(&w, &mut out);
+                }
+                // Measured, steps without -> with per vehicle and dt: 1055 -> 636, 2353 -> 666,
+                // 1476 -> 206, 1389 -> 214, 1741 -> 467, 1138 -> 100, 2749 -> 1605, 3319 ->
+                // 645, 2360 -> 1151, 4105 -> 1092 (ratios 0.09 to 0.60).
+                assert!(
+                    f64::from(with) <= 0.7 * f64::from(without),
+                    "{name} dt {dt}: Newton steps {without} without the sweeps, {with} with"
+                );
             }
         }
     }
