@@ -104,6 +104,33 @@
 //! (M2) is about 1e-14 F). The tests check the KKT conditions independently with
 //! [`ReferenceProblem::kkt_residual`] (relative residual <= 1e-6).
 //!
+//! **The wrench dual first, on attainable wrenches that saturate.** When `F` after the sweeps
+//! is below `1e4 lambda sum_i r_i^2 / 2` (an attainable wrench or nearly so, with some group
+//! at its limit: the optimum rests on `lambda`, see the weaknesses), a semi-smooth Newton
+//! method on the Fenchel dual of (R1)-(R2) in the wrench variable `n` runs first
+//! (`wrench_dual.rs`). With `q_i = -A_i^T n` and `y_i(n) = Proj_{C_i}(q_i / lambda)`:
+//!
+//! ```text
+//! Phi(n) = w^T n + 1/2 n^T W^-1 n + sum_i (q_i . y_i(n) - lambda |y_i(n)|^2 / 2)          (D1)
+//! grad Phi = w + W^-1 n - A y(n),  Hess Phi = W^-1 + sum_i A_i P_i A_i^T / lambda          (D2)
+//! F(y(n)) - F* <= F(y(n)) + Phi(n) = 1/2 grad Phi^T W grad Phi                             (D3)
+//! ```
+//!
+//! (`P_i` the projection's derivative: the identity inside, `rho t t^T` on the arc, `d d^T` on
+//! an edge's line, zero at a vertex). Six unknowns whatever the number of groups, one 6 x 6
+//! factorization a step, `y(n)` feasible by construction, and (D3), weak duality with
+//! Fenchel-Young's equality, exact at every iterate and free of cancellation. Its natural
+//! scale is `n / lambda`, so the `lambda`-sized multipliers that stall the primal method do
+//! not trouble it; far outside the attainable set a free group's piece is `|q_i| <= lambda
+//! r_i`, a sliver Newton keeps jumping across, which is why it is not the main method. It
+//! starts from the `n` whose `y(n)` reproduces the sweeps' point best in least squares (its
+//! free groups, arc directions and edge positions; declined when that gives fewer than six
+//! equations), takes at most 8 steps, and certifies ([`Certificate::DualGap`]) when (D3) is
+//! below the gap tolerance and the reduced gradient below 1e-7 of its scale; otherwise the
+//! primal method starts from the better of its point and the sweeps'. On the bench's
+//! saturated wrenches the calls it takes had cost the primal method 9 steps on average; it
+//! certifies 94% of them in about 3.5 (`the_wrench_dual_certifies_attainable_saturating_calls`).
+//!
 //! **Fallbacks.** When the primal method does not certify within its cap (4 n + 8 steps), an
 //! active set on the edges around a projected Newton method on the dual of the disc
 //! multipliers takes over from the primal's modes and multipliers (eqs. (M4): the dual of the
@@ -126,7 +153,7 @@
 //! so `F(y) - F* <= sum_i mu_i (r_i^2 - |y_i|^2) / 2 + sum_e z_e s_e + 1/2 v^T Q^-1 v` (the
 //! form of (M2)-(M3), `v` the Lagrangian's gradient). Past every cap the best feasible
 //! point of all phases is returned as `MaxIterations`. [`Realtime::iteration_cap`] is the sum
-//! of the caps (86 steps for six groups), so the worst case is a fixed, data-independent
+//! of the caps (94 steps for six groups), so the worst case is a fixed, data-independent
 //! amount of work; every step is one 6 x 6, `k x k` (`k <= 2 n`) or `2n x 2n` factorization.
 //!
 //! **Why this method.** The dual methods we tried first converge slowly or cycle when many
@@ -209,6 +236,7 @@ mod pinv;
 mod primal;
 pub mod problem;
 mod realtime;
+mod wrench_dual;
 
 #[cfg(feature = "clarabel")]
 pub use clarabel_impl::Clarabel;
@@ -265,8 +293,9 @@ pub struct AllocationInfo {
 pub enum Certificate {
     /// The unconstrained optimum is feasible: exact.
     Unconstrained,
-    /// The primal method's Lagrangian bound (M2) below the gap tolerance and its reduced
-    /// gradient at the rounding level: optimal in objective and KKT-tight.
+    /// The primal method's Lagrangian bound (M2), or the wrench dual's gap (D3), below the gap
+    /// tolerance, and the reduced gradient below 1e-7 of its scale: optimal in objective and
+    /// KKT-tight.
     DualGap,
     /// The dual fallback's gap below the gap tolerance: the objective is certified, but where
     /// the optimum rests on the small `lambda` the KKT residual can stay well above the

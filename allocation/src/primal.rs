@@ -204,11 +204,15 @@ pub(crate) fn half_inverse_form(
     let mut av = [0.0; 6];
     for i in 0..n {
         let (v, l) = each(i);
-        s.add_scaled(&g_blocks[i], 1.0 / l);
-        first += dot(v, v) / l;
+        // One division per group: the products by its inverse cost a few ulps of the
+        // bound's terms, far below the certificate's tolerance.
+        let inv = 1.0 / l;
+        s.add_scaled(&g_blocks[i], inv);
+        first += dot(v, v) * inv;
         let (c0, c1) = (&p.cols[2 * i], &p.cols[2 * i + 1]);
+        let u = [v[0] * inv, v[1] * inv];
         for k in 0..6 {
-            av[k] += (c0[k] * v[0] + c1[k] * v[1]) / l;
+            av[k] += c0[k] * u[0] + c1[k] * u[1];
         }
     }
     let Some(chol) = s.cholesky() else {

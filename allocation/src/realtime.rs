@@ -21,6 +21,7 @@ use crate::primal::{
     Blocks, Limits, PMode, Primal, PrimalOutcome, apex_multipliers, edge_of, half_plane,
 };
 use crate::problem::{GroupSet, ReferenceProblem, SetKind};
+use crate::wrench_dual;
 use crate::{
     AllocError, AllocationInfo, AllocationOutput, Allocator, AllocatorSettings, Certificate, Status,
 };
@@ -37,6 +38,11 @@ const PRIMAL_POLISH: u32 = 4;
 /// third of a step (its groups wait on each other), and `omav bench`'s p50 over active calls
 /// was lowest from 3 to 4.
 const START_SWEEPS: u32 = 4;
+/// The wrench dual runs first when `F` after the sweeps is below this multiple of `lambda
+/// sum_i r_i^2 / 2` (the regularization's largest value: an attainable wrench or nearly so).
+const WRENCH_DUAL_TRIGGER: f64 = 1e4;
+/// The wrench dual's cap on Newton steps.
+const WRENCH_DUAL_ITERATIONS: u32 = 8;
 /// Armijo sufficient-increase constant.
 const ARMIJO: f64 = 1e-4;
 /// A stall at the rounding level is accepted when the gap is below this share of `F`.
@@ -231,13 +237,15 @@ fn evaluate(
 }
 
 impl Realtime {
-    /// The most iterations one call can take (every phase capped): primal Newton steps,
-    /// dual Newton steps of the fallback, interior-point iterations (one cap for its loose and
-    /// tight runs together) and the polishes, `4 n + 8 + max_iterations + 30 + 10 + 4` for `n`
-    /// groups. [`AllocationInfo::iterations`] never exceeds it.
+    /// The most iterations one call can take (every phase capped): wrench-dual Newton steps,
+    /// primal Newton steps, dual Newton steps of the fallback, interior-point iterations (one
+    /// cap for its loose and tight runs together) and the polishes, `8 + 4 n + 8 +
+    /// max_iterations + 30 + 10 + 4` for `n` groups (the start's sweeps are not iterations).
+    /// [`AllocationInfo::iterations`] never exceeds it.
     #[must_use]
     pub fn iteration_cap(&self) -> u32 {
-        self.primal_iterations
+        WRENCH_DUAL_ITERATIONS
+            + self.primal_iterations
             + self.max_iterations
             + self.interior_iterations
             + self.polish_iterations
@@ -641,7 +649,38 @@ impl Realtime {
             }
         }
         self.primal.sweep(&self.problem, w, START_SWEEPS);
-        let (outcome, mut iterations) = self.primal.solve(
+        let mut iterations = 0;
+        let p = &self.problem;
+        let f_start = p.objective_solver(&self.primal.y, w);
+        let lambda_scale: f64 = 0.5 * p.lambda * p.sets.iter().map(|s| s.r * s.r).sum::<f64>();
+        if f_start < WRENCH_DUAL_TRIGGER * lambda_scale {
+            // An attainable wrench or nearly so: the wrench dual first.
+            let limits = Limits {
+                max_it: WRENCH_DUAL_ITERATIONS,
+                tol_abs: self.tol_abs,
+                tol_rel: self.tol_rel,
+            };
+            let (ok, it) = wrench_dual::solve(
+                p,
+                &self.g_blocks,
+                w,
+                &self.primal.y,
+                limits,
+                &mut self.y,
+                &mut self.y_try,
+            );
+            iterations += it;
+            p.project_all(&mut self.y);
+            if ok {
+                self.y_prev.copy_from_slice(&self.y);
+                self.have_prev = true;
+                return (Status::Solved, iterations, Certificate::DualGap);
+            }
+            if p.objective_solver(&self.y, w) < f_start {
+                self.primal.y.copy_from_slice(&self.y);
+            }
+        }
+        let (outcome, it) = self.primal.solve(
             &self.problem,
             w,
             Limits {
@@ -654,6 +693,7 @@ impl Realtime {
                 gram: &self.gram,
             },
         );
+        iterations += it;
         if self.primal_certified(outcome, w) {
             self.y.copy_from_slice(&self.primal.y);
             self.y_prev.copy_from_slice(&self.y);
@@ -1150,5 +1190,105 @@ mod tests {
                 );
             }
         }
+    }
+
+    /// The wrench dual on the calls `realtime` gives it (the sweeps' point below the trigger:
+    /// attainable wrenches that saturate some group, or nearly so), on five geometries with
+    /// and without the rate limit: it certifies most within its cap, and its objective agrees
+    /// with the primal method's certified optimum from the same start (the certificates (D3)
+    /// and (M2) are independent).
+    #[test]
+    fn the_wrench_dual_certifies_attainable_saturating_calls() {
+        let mut seed = 0x0d0a_u64;
+        let mut sym = move || {
+            seed = seed
+                .wrapping_mul(6_364_136_223_846_793_005)
+                .wrapping_add(1_442_695_040_888_963_407);
+            ((seed >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
+        };
+        let (mut triggered, mut attempted, mut certified) = (0, 0, 0);
+        for (name, v) in vehicles() {
+            for dt in [0.0, v.control_period_s()] {
+                let settings = AllocatorSettings {
+                    dt_s: dt,
+                    ..AllocatorSettings::default()
+                };
+                let mut rt = Realtime::new(&v, &settings).unwrap();
+                let mut out = rt.new_output();
+                for k in 0..600 {
+                    let s = [10.0, 30.0, 60.0][k % 3];
+                    let w = [
+                        s * sym(),
+                        s * sym(),
+                        v.weight_n() + s * sym(),
+                        0.1 * s * sym(),
+                        0.1 * s * sym(),
+                        0.1 * s * sym(),
+                    ];
+                    if rt.problem.begin(&w, &out, &mut rt.y).unwrap() {
+                        let p = &rt.problem;
+                        rt.primal.y.copy_from_slice(&rt.y);
+                        p.project_all(&mut rt.primal.y);
+                        rt.primal.sweep(p, &w, START_SWEEPS);
+                        let f_start = p.objective_solver(&rt.primal.y, &w);
+                        let scale: f64 =
+                            0.5 * p.lambda * p.sets.iter().map(|s| s.r * s.r).sum::<f64>();
+                        if f_start < WRENCH_DUAL_TRIGGER * scale {
+                            triggered += 1;
+                            let limits = Limits {
+                                max_it: WRENCH_DUAL_ITERATIONS,
+                                tol_abs: rt.tol_abs,
+                                tol_rel: rt.tol_rel,
+                            };
+                            let start = rt.primal.y.clone();
+                            let (ok, it) = wrench_dual::solve(
+                                p,
+                                &rt.g_blocks,
+                                &w,
+                                &start,
+                                limits,
+                                &mut rt.y,
+                                &mut rt.y_try,
+                            );
+                            let f_dual = p.objective_solver(&rt.y, &w);
+                            let blocks = Blocks {
+                                g_blocks: &rt.g_blocks,
+                                gram: &rt.gram,
+                            };
+                            let limits = Limits {
+                                max_it: 200,
+                                ..limits
+                            };
+                            let (outcome, _) = rt.primal.solve(p, &w, limits, blocks);
+                            let f_primal = p.objective_solver(&rt.primal.y, &w);
+                            // A start the modes do not determine is declined at once.
+                            attempted += usize::from(ok || it > 0);
+                            if ok {
+                                certified += 1;
+                                if outcome == PrimalOutcome::Certified {
+                                    assert!(
+                                        (f_dual - f_primal).abs() <= 1e-12 * f_primal + 1e-18,
+                                        "{name} dt {dt} call {k}: {f_dual} vs {f_primal}"
+                                    );
+                                }
+                            }
+                        }
+                    }
+                    rt.allocate(&w, &mut out);
+                }
+            }
+        }
+        // Measured, certified of attempted per vehicle and dt: 61 of 68, 93 of 102, none
+        // attempted on the fixed-tilt hexarotor (its rays' ends are vertices), 37 of 41 and
+        // none, 59 of 59, 35 of 38, 52 of 52, 59 of 59: 396 of 419, of 500 calls given to it.
+        assert!(triggered >= attempted);
+        assert!(
+            attempted > 300,
+            "only {attempted} calls for the wrench dual"
+        );
+        assert!(
+            certified as f64 >= 0.9 * attempted as f64,
+            "{certified} of {attempted} certified"
+        );
     }
 }

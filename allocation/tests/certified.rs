@@ -83,10 +83,10 @@ fn check(v: &Vehicle, calls: usize, min_active: usize) {
 
 #[test]
 fn the_cap_is_the_documented_sum() {
-    // 4 n + 8 primal steps, 10 dual steps, 30 interior-point iterations (its loose and tight
-    // runs share the cap), a dual polish of 10 and a primal polish of 4.
+    // 8 wrench-dual steps, 4 n + 8 primal steps, 10 dual steps, 30 interior-point iterations
+    // (its loose and tight runs share the cap), a dual polish of 10 and a primal polish of 4.
     let rt = Realtime::new(&Vehicle::bodie2019(), &AllocatorSettings::default()).unwrap();
-    assert_eq!(rt.iteration_cap(), 4 * 6 + 8 + 10 + 30 + 10 + 4);
+    assert_eq!(rt.iteration_cap(), 8 + 4 * 6 + 8 + 10 + 30 + 10 + 4);
 }
 
 /// The primal method itself certifies nearly every call, with and without the rate limit,
