@@ -938,6 +938,7 @@ impl ReferenceProblem {
 
     /// Upper triangle of the objective's Hessian `A^T W A + lambda I` (solver coordinates),
     /// column by column: what the QP and SOCP strategies hand their solvers.
+    #[cfg(any(feature = "clarabel", feature = "osqp"))]
     pub(crate) fn hessian_upper_values(&self, out: &mut [f64]) {
         let m = self.cols.len();
         let mut k = 0;
@@ -957,6 +958,7 @@ impl ReferenceProblem {
     }
 
     /// The objective's linear term `-A^T W w` (solver coordinates) into `q`.
+    #[cfg(any(feature = "clarabel", feature = "osqp"))]
     pub(crate) fn linear_cost(&self, w: &Vec6, q: &mut [f64]) {
         for (qj, c) in q.iter_mut().zip(&self.cols) {
             *qj = -(0..6).map(|r| c[r] * self.w[r] * w[r]).sum::<f64>();

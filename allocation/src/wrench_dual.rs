@@ -24,8 +24,9 @@ use crate::primal::{Limits, PMode, classify, edge_of};
 use crate::problem::{Jacobian, ReferenceProblem};
 use omav_model::math::sqrt;
 
-/// Backtracking halvings per Newton step.
-const LINE_SEARCH_MAX: u32 = 20;
+/// Backtracking halvings per Newton step (a step that needs more ends the run: measured, 20
+/// let the failing runs of calls farther from attainable cost more than they saved).
+const LINE_SEARCH_MAX: u32 = 8;
 /// The reduced gradient a certified point leaves, relative to the gradient's scale (as the
 /// primal method's).
 const KKT_REL: f64 = 1e-7;
