@@ -166,18 +166,22 @@
 //!
 //! **Honest weaknesses (measured by `omav bench`, see the README table).** Attainable
 //! wrenches that saturate some groups (the solution then rests on the tiny `lambda`, and the
-//! arcs' multipliers are of its order) leave Newton a quadratic region of almost no size:
-//! the second-order correction cures most, the stall rule sends the rest to the fallbacks,
-//! which are slower per step (on the test vehicles about 1% of random calls on the
-//! eight-group one with the rate limit, a few in ten thousand on the paper's vehicle). Cold
-//! starts on independent random wrenches far outside the attainable set take four sweeps
-//! and about 3.6 Newton steps at about 0.3 us each, plus the certificate: above the 1.5 us
-//! target at p50. The attainable wrenches that saturate some groups are also the slow tail
-//! (10 to 40 steps; the sweeps, which are plain coordinate descent, do not help them). The worst case is bounded by
-//! the caps but not small: the hardest call found runs the primal method to its cap, then
-//! the dual and the interior point (whose iterations cost about 15k instructions, callgrind
-//! on its cold-start unit test; 1.2-1.5 us at the rate the primal runs): 41 steps in about
-//! 35 us (`worst_case_us` of `omav bench`); the caps (86 steps) bound it at about twice that.
+//! arcs' multipliers are of its order) leave the primal method's Newton a quadratic region of
+//! almost no size. The wrench dual takes those whose point after the sweeps is close enough to
+//! attainable; the others crawl (10 to 40 steps): the second-order correction cures most, the
+//! stall rule sends the rest to the fallbacks, which are slower per step (on the test
+//! vehicles about 1% of random calls on the eight-group one with the rate limit, a few in ten
+//! thousand on the paper's vehicle). Cold starts on independent random wrenches far outside
+//! the attainable set take four sweeps (about 0.1 us each: a chain of dependent steps) and
+//! about 3.4 Newton steps at about 0.3 us each, plus the certificate: above the 1.5 us target
+//! at p50. The wrench dual is not the main method because far outside the attainable set a
+//! free group's piece of (D1) is a sliver (`|q_i| <= lambda r_i`); a variant with the free
+//! groups' forces as unknowns beside `n` certified 84% of those calls in about 3.4 steps, but
+//! its failures and its cost per step made the bench slower (measured, not kept). The worst
+//! case is bounded by the caps but not small: the hardest call found takes 39 steps in about
+//! 22 us (`worst_case_us` of `omav bench`); the caps (94 steps, 30 of them interior-point
+//! iterations of about 15k instructions, callgrind on its cold-start unit test, 1.2-1.5 us)
+//! bound it at about 70 us.
 //!
 //! ## Tilts, idle speed, priorities, faults
 //! - Tilts are continuous: `a = a_prev + atan2(sin(a - a_prev), cos(a - a_prev))` never jumps
