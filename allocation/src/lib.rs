@@ -127,9 +127,11 @@
 //! free groups, arc directions and edge positions; declined when that gives fewer than six
 //! equations), takes at most 8 steps, and certifies ([`Certificate::DualGap`]) when (D3) is
 //! below the gap tolerance and the reduced gradient below 1e-7 of its scale; otherwise the
-//! primal method starts from the better of its point and the sweeps'. On the bench's
-//! saturated wrenches the calls it takes had cost the primal method 9 steps on average; it
-//! certifies 94% of them in about 3.5 (`the_wrench_dual_certifies_attainable_saturating_calls`).
+//! primal method starts from the better of its point and the sweeps'. On 20,000 random
+//! wrenches like the bench's saturated ones it took 518 calls and certified 481 (93%) in 3.7
+//! steps on average, where the primal method took 8.2 from the same start; on five geometries
+//! with and without the rate limit, 387 of the 419 it attempted
+//! (`the_wrench_dual_certifies_attainable_saturating_calls`).
 //!
 //! **Fallbacks.** When the primal method does not certify within its cap (4 n + 8 steps), an
 //! active set on the edges around a projected Newton method on the dual of the disc
@@ -240,6 +242,8 @@ mod pinv;
 mod primal;
 pub mod problem;
 mod realtime;
+#[cfg(test)]
+mod test_support;
 mod wrench_dual;
 
 #[cfg(feature = "clarabel")]

@@ -161,7 +161,7 @@ fn onto_circle(t: [f64; 2], r: f64) -> [f64; 2] {
 
 /// `A_i^T v` for a group's two columns `c0`, `c1` and a 6-vector `v`.
 #[inline]
-fn columns_dot(c0: &Vec6, c1: &Vec6, v: &Vec6) -> [f64; 2] {
+pub(crate) fn columns_dot(c0: &Vec6, c1: &Vec6, v: &Vec6) -> [f64; 2] {
     let mut h = [0.0; 2];
     for k in 0..6 {
         h[0] += c0[k] * v[k];
@@ -355,16 +355,13 @@ fn block_step(set: &GroupSet, b: &Block2, y: [f64; 2], g: [f64; 2]) -> [f64; 2] 
         y[0] - (m[0] * g[0] + m[1] * g[1]),
         y[1] - (m[1] * g[0] + m[2] * g[1]),
     ];
-    let v = if set.kind == SetKind::Disc {
-        let n2 = dot(v, v);
-        if n2 <= set.r * set.r {
-            v
-        } else {
-            let s = set.r / sqrt(n2);
-            [v[0] * s, v[1] * s]
-        }
-    } else {
+    // A disc's projection without the derivative `GroupSet::project` also returns.
+    let v = if set.kind != SetKind::Disc {
         set.project(v).0
+    } else if dot(v, v) <= set.r * set.r {
+        v
+    } else {
+        onto_circle(v, set.r)
     };
     let d = [v[0] - y[0], v[1] - y[1]];
     let m = &b.m;

@@ -991,49 +991,7 @@ impl Allocator for Realtime {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    /// A ten-group tilt-rotor built from the eight-group one: more than the compiled sizes, so
-    /// the run-time-size paths of the primal method (`k > 12`) and the interior point (`2n >
-    /// 16`) run too.
-    fn ten_groups() -> Vehicle {
-        let mut v =
-            Vehicle::from_toml_str(include_str!("../tests/vehicles/octo_tilt_rotor.toml")).unwrap();
-        let arm = v.arms[0].clone();
-        v.arms = (0..10)
-            .map(|k| {
-                let a = core::f64::consts::TAU * (k as f64 + 0.5) / 10.0;
-                let mut m = arm.clone();
-                m.position_m = [0.35 * a.cos(), 0.35 * a.sin(), 0.0];
-                m.tilt_axis = [a.cos(), a.sin(), 0.0];
-                for r in &mut m.rotors {
-                    r.drag_sign = if k % 2 == 0 { 1.0 } else { -1.0 };
-                }
-                m
-            })
-            .collect();
-        v.name = "ten_tilt_rotor".into();
-        v
-    }
-
-    fn vehicles() -> [(&'static str, Vehicle); 5] {
-        let toml = |s: &str| Vehicle::from_toml_str(s).unwrap();
-        [
-            ("bodie2019", Vehicle::bodie2019()),
-            (
-                "hexa_fixed_tilt",
-                toml(include_str!("../tests/vehicles/hexa_fixed_tilt.toml")),
-            ),
-            (
-                "quad_tilt_arms",
-                toml(include_str!("../tests/vehicles/quad_tilt_arms.toml")),
-            ),
-            (
-                "octo_tilt_rotor",
-                toml(include_str!("../tests/vehicles/octo_tilt_rotor.toml")),
-            ),
-            ("ten_tilt_rotor", ten_groups()),
-        ]
-    }
+    use crate::test_support::{uniform, vehicles, wrench};
 
     /// The interior-point fallback alone, cold-started from the clipped pseudo-inverse (a worse
     /// start than the primal method's point it gets in a call) on every active call of random
@@ -1042,13 +1000,7 @@ mod tests {
     /// (two independent certificates of the same value).
     #[test]
     fn the_interior_point_certifies_from_a_cold_start() {
-        let mut seed = 0x1e57_u64;
-        let mut sym = move || {
-            seed = seed
-                .wrapping_mul(6_364_136_223_846_793_005)
-                .wrapping_add(1_442_695_040_888_963_407);
-            ((seed >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
-        };
+        let mut sym = uniform(0x1e57_u64);
         for (name, v) in vehicles() {
             for dt in [0.0, v.control_period_s()] {
                 let settings = AllocatorSettings {
@@ -1060,14 +1012,7 @@ mod tests {
                 let mut active = 0;
                 for k in 0..450 {
                     let s = [10.0, 40.0, 150.0][k % 3];
-                    let w = [
-                        s * sym(),
-                        s * sym(),
-                        v.weight_n() + s * sym(),
-                        0.1 * s * sym(),
-                        0.1 * s * sym(),
-                        0.1 * s * sym(),
-                    ];
+                    let w = wrench(&v, s, &mut sym);
                     if rt.revision != rt.problem.revision {
                         rt.refresh();
                     }
@@ -1123,13 +1068,7 @@ mod tests {
     /// raises `F`, and saves the primal method Newton steps from the clipped pseudo-inverse.
     #[test]
     fn the_sweeps_keep_the_start_feasible_and_save_newton_steps() {
-        let mut seed = 0x5eeb_u64;
-        let mut sym = move || {
-            seed = seed
-                .wrapping_mul(6_364_136_223_846_793_005)
-                .wrapping_add(1_442_695_040_888_963_407);
-            ((seed >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
-        };
+        let mut sym = uniform(0x5eeb_u64);
         for (name, v) in vehicles() {
             for dt in [0.0, v.control_period_s()] {
                 let settings = AllocatorSettings {
@@ -1141,14 +1080,7 @@ mod tests {
                 let (mut with, mut without) = (0u32, 0u32);
                 for k in 0..300 {
                     let s = [40.0, 150.0][k % 2];
-                    let w = [
-                        s * sym(),
-                        s * sym(),
-                        v.weight_n() + s * sym(),
-                        0.1 * s * sym(),
-                        0.1 * s * sym(),
-                        0.1 * s * sym(),
-                    ];
+                    let w = wrench(&v, s, &mut sym);
                     if rt.problem.begin(&w, &out, &mut rt.y).unwrap() {
                         let limits = Limits {
                             max_it: rt.primal_iterations,
@@ -1199,13 +1131,7 @@ mod tests {
     /// and (M2) are independent).
     #[test]
     fn the_wrench_dual_certifies_attainable_saturating_calls() {
-        let mut seed = 0x0d0a_u64;
-        let mut sym = move || {
-            seed = seed
-                .wrapping_mul(6_364_136_223_846_793_005)
-                .wrapping_add(1_442_695_040_888_963_407);
-            ((seed >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
-        };
+        let mut sym = uniform(0x0d0a_u64);
         let (mut triggered, mut attempted, mut certified) = (0, 0, 0);
         for (name, v) in vehicles() {
             for dt in [0.0, v.control_period_s()] {
@@ -1217,14 +1143,7 @@ mod tests {
                 let mut out = rt.new_output();
                 for k in 0..600 {
                     let s = [10.0, 30.0, 60.0][k % 3];
-                    let w = [
-                        s * sym(),
-                        s * sym(),
-                        v.weight_n() + s * sym(),
-                        0.1 * s * sym(),
-                        0.1 * s * sym(),
-                        0.1 * s * sym(),
-                    ];
+                    let w = wrench(&v, s, &mut sym);
                     if rt.problem.begin(&w, &out, &mut rt.y).unwrap() {
                         let p = &rt.problem;
                         rt.primal.y.copy_from_slice(&rt.y);
@@ -1278,9 +1197,10 @@ mod tests {
                 }
             }
         }
-        // Measured, certified of attempted per vehicle and dt: 61 of 68, 93 of 102, none
+        // Measured, certified of attempted per vehicle and dt: 61 of 68, 85 of 102, none
         // attempted on the fixed-tilt hexarotor (its rays' ends are vertices), 37 of 41 and
-        // none, 59 of 59, 35 of 38, 52 of 52, 59 of 59: 396 of 419, of 500 calls given to it.
+        // none, 59 of 59, 34 of 38, 52 of 52, 59 of 59: 387 of 419, of 500 calls given to it
+        // (396 with 20 backtracking halvings a step instead of 8).
         assert!(triggered >= attempted);
         assert!(
             attempted > 300,

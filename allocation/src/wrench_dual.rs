@@ -20,7 +20,7 @@
 //! at every iterate, computed without cancellation, and `y(n)` is feasible by construction.
 
 use crate::linalg::{Mat6, Vec6};
-use crate::primal::{Limits, PMode, classify, edge_of};
+use crate::primal::{Limits, PMode, classify, columns_dot, edge_of};
 use crate::problem::{Jacobian, ReferenceProblem};
 use omav_model::math::sqrt;
 
@@ -41,16 +41,6 @@ struct Eval {
     hess: Mat6,
 }
 
-#[inline]
-fn group_dot(c0: &Vec6, c1: &Vec6, v: &Vec6) -> [f64; 2] {
-    let mut h = [0.0; 2];
-    for k in 0..6 {
-        h[0] += c0[k] * v[k];
-        h[1] += c1[k] * v[k];
-    }
-    h
-}
-
 /// Evaluates (D1)-(D2) at `n`, writing `y(n)` into `y`; `None` on a non-finite value.
 fn evaluate(
     p: &ReferenceProblem,
@@ -69,7 +59,7 @@ fn evaluate(
     let mut ay = [0.0; 6];
     for i in 0..p.group_count() {
         let (c0, c1) = (&p.cols[2 * i], &p.cols[2 * i + 1]);
-        let a = group_dot(c0, c1, n);
+        let a = columns_dot(c0, c1, n);
         let q = [-a[0], -a[1]];
         let (yi, jac) = p.set(i).project([q[0] * inv_lambda, q[1] * inv_lambda]);
         y[2 * i] = yi[0];
@@ -244,8 +234,8 @@ fn kkt_tight(p: &ReferenceProblem, w: &Vec6, y: &[f64], grad: &Vec6) -> bool {
     let (mut worst, mut scale) = (0.0_f64, 0.0_f64);
     for i in 0..p.group_count() {
         let (c0, c1) = (&p.cols[2 * i], &p.cols[2 * i + 1]);
-        let r = group_dot(c0, c1, &wg);
-        let a = group_dot(c0, c1, &wr);
+        let r = columns_dot(c0, c1, &wg);
+        let a = columns_dot(c0, c1, &wr);
         let yi = [y[2 * i], y[2 * i + 1]];
         worst = worst.max(sqrt(r[0] * r[0] + r[1] * r[1]));
         scale = scale
@@ -258,32 +248,16 @@ fn kkt_tight(p: &ReferenceProblem, w: &Vec6, y: &[f64], grad: &Vec6) -> bool {
 mod tests {
     use super::*;
     use crate::AllocatorSettings;
-    use omav_model::Vehicle;
+    use crate::test_support::{uniform, vehicles, wrench};
 
-    fn vehicles() -> [Vehicle; 4] {
-        let toml = |s: &str| Vehicle::from_toml_str(s).unwrap();
-        [
-            Vehicle::bodie2019(),
-            toml(include_str!("../tests/vehicles/hexa_fixed_tilt.toml")),
-            toml(include_str!("../tests/vehicles/quad_tilt_arms.toml")),
-            toml(include_str!("../tests/vehicles/octo_tilt_rotor.toml")),
-        ]
-    }
-
-    /// (D3) at arbitrary `n`, on four geometries with and without the rate limit (discs,
+    /// (D3) at arbitrary `n`, on five geometries with and without the rate limit (discs,
     /// wedges, rays): `F(y(n)) + Phi(n)`, the difference of the primal and dual values, is
     /// `1/2 grad Phi^T W grad Phi` up to rounding, so the gap the method certifies with is
     /// the weak-duality bound. `y(n)` is feasible.
     #[test]
     fn the_gap_is_the_primal_dual_difference() {
-        let mut seed = 0xd3_u64;
-        let mut sym = move || {
-            seed = seed
-                .wrapping_mul(6_364_136_223_846_793_005)
-                .wrapping_add(1_442_695_040_888_963_407);
-            ((seed >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
-        };
-        for v in vehicles() {
+        let mut sym = uniform(0xd3);
+        for (name, v) in vehicles() {
             for dt in [0.0, v.control_period_s()] {
                 let settings = AllocatorSettings {
                     dt_s: dt,
@@ -302,14 +276,7 @@ mod tests {
                     .collect();
                 for k in 0..200 {
                     let s = [10.0, 60.0, 150.0][k % 3];
-                    let w = [
-                        s * sym(),
-                        s * sym(),
-                        s * sym(),
-                        0.1 * s * sym(),
-                        0.1 * s * sym(),
-                        0.1 * s * sym(),
-                    ];
+                    let w = wrench(&v, s, &mut sym);
                     p.begin(&w, &out, &mut y).unwrap();
                     // Dual points at the scales of attainable (lambda nu) and far wrenches.
                     let scale = [p.lambda * 10.0, 1e-3, 10.0][k % 3];
@@ -328,12 +295,11 @@ mod tests {
                     let mag = f.abs() + e.phi.abs();
                     assert!(
                         (lhs - rhs).abs() <= 1e-12 * mag + 1e-300,
-                        "{} dt {dt} call {k}: F + Phi = {lhs}, (D3) = {rhs}",
-                        v.name
+                        "{name} dt {dt} call {k}: F + Phi = {lhs}, (D3) = {rhs}"
                     );
                     for i in 0..p.group_count() {
                         let d = p.set(i).distance([y[2 * i], y[2 * i + 1]]);
-                        assert!(d <= 1e-12 * p.set(i).r, "{} call {k}: {d} N out", v.name);
+                        assert!(d <= 1e-12 * p.set(i).r, "{name} call {k}: {d} N out");
                     }
                 }
             }
