@@ -993,6 +993,23 @@ mod tests {
     use super::*;
     use crate::test_support::{uniform, vehicles, wrench};
 
+    /// A `realtime` allocator per test vehicle, without and with the rate limit (its name,
+    /// vehicle and `dt`, s).
+    fn allocators() -> Vec<(&'static str, Vehicle, f64, Realtime)> {
+        let mut all = Vec::new();
+        for (name, v) in vehicles() {
+            for dt in [0.0, v.control_period_s()] {
+                let settings = AllocatorSettings {
+                    dt_s: dt,
+                    ..AllocatorSettings::default()
+                };
+                let rt = Realtime::new(&v, &settings).unwrap();
+                all.push((name, v.clone(), dt, rt));
+            }
+        }
+        all
+    }
+
     /// The interior-point fallback alone, cold-started from the clipped pseudo-inverse (a worse
     /// start than the primal method's point it gets in a call) on every active call of random
     /// wrenches, with and without the rate limit on five geometries, certifies the tight gap
@@ -1001,65 +1018,58 @@ mod tests {
     #[test]
     fn the_interior_point_certifies_from_a_cold_start() {
         let mut sym = uniform(0x1e57_u64);
-        for (name, v) in vehicles() {
-            for dt in [0.0, v.control_period_s()] {
-                let settings = AllocatorSettings {
-                    dt_s: dt,
-                    ..AllocatorSettings::default()
-                };
-                let mut rt = Realtime::new(&v, &settings).unwrap();
-                let mut out = rt.new_output();
-                let mut active = 0;
-                for k in 0..450 {
-                    let s = [10.0, 40.0, 150.0][k % 3];
-                    let w = wrench(&v, s, &mut sym);
-                    if rt.revision != rt.problem.revision {
-                        rt.refresh();
-                    }
-                    if rt.problem.begin(&w, &out, &mut rt.y).unwrap() {
-                        active += 1;
-                        rt.y_try.copy_from_slice(&rt.y);
-                        rt.problem.project_all(&mut rt.y_try);
-                        rt.interior.start(&rt.problem, &w, &rt.y_try);
-                        let blocks = Blocks {
-                            g_blocks: &rt.g_blocks,
-                            gram: &rt.gram,
-                        };
-                        let limits = Limits {
-                            max_it: rt.interior_iterations,
-                            tol_abs: 0.0,
-                            tol_rel: 1e-9,
-                        };
-                        let (ok, it) = rt.interior.solve(&rt.problem, &w, limits, blocks);
-                        // Measured, the most iterations per vehicle and dt: 14, 22, 18, 17,
-                        // 18, 19, 17, 25, 18 and 24 (of the cap of 30).
-                        assert!(
-                            ok,
-                            "{name} dt {dt} call {k}: not certified in {it} iterations"
-                        );
-                        let f_ipm = rt.problem.objective_solver(&rt.interior.y, &w);
-                        // `begin` left `P w` in `y`, where the call's own path starts.
-                        let (_, _, cert) = rt.solve_active(&w);
-                        let f = rt.problem.objective_solver(&rt.y, &w);
-                        assert_ne!(cert, Certificate::None, "{name} dt {dt} call {k}");
-                        assert!(f_ipm - f <= 1e-9 * f_ipm + 1e-18, "{name}: {f_ipm} vs {f}");
-                        // The call's certificate bounds its value: 1e-13 relative (1e-9 when
-                        // its own fallback ended in the interior point).
-                        let tol = if cert == Certificate::Barrier {
-                            1e-9
-                        } else {
-                            1e-12
-                        };
-                        assert!(
-                            f - f_ipm <= tol * f + 1e-18,
-                            "{name}: {f} vs {f_ipm} {cert:?}"
-                        );
-                    }
-                    // Advance the tilts as a call does.
-                    rt.allocate(&w, &mut out);
+        for (name, v, dt, mut rt) in allocators() {
+            let mut out = rt.new_output();
+            let mut active = 0;
+            for k in 0..450 {
+                let s = [10.0, 40.0, 150.0][k % 3];
+                let w = wrench(&v, s, &mut sym);
+                if rt.revision != rt.problem.revision {
+                    rt.refresh();
                 }
-                assert!(active > 100, "{name} dt {dt}: {active} active calls");
+                if rt.problem.begin(&w, &out, &mut rt.y).unwrap() {
+                    active += 1;
+                    rt.y_try.copy_from_slice(&rt.y);
+                    rt.problem.project_all(&mut rt.y_try);
+                    rt.interior.start(&rt.problem, &w, &rt.y_try);
+                    let blocks = Blocks {
+                        g_blocks: &rt.g_blocks,
+                        gram: &rt.gram,
+                    };
+                    let limits = Limits {
+                        max_it: rt.interior_iterations,
+                        tol_abs: 0.0,
+                        tol_rel: 1e-9,
+                    };
+                    let (ok, it) = rt.interior.solve(&rt.problem, &w, limits, blocks);
+                    // Measured, the most iterations per vehicle and dt: 14, 22, 18, 17,
+                    // 18, 19, 17, 25, 18 and 24 (of the cap of 30).
+                    assert!(
+                        ok,
+                        "{name} dt {dt} call {k}: not certified in {it} iterations"
+                    );
+                    let f_ipm = rt.problem.objective_solver(&rt.interior.y, &w);
+                    // `begin` left `P w` in `y`, where the call's own path starts.
+                    let (_, _, cert) = rt.solve_active(&w);
+                    let f = rt.problem.objective_solver(&rt.y, &w);
+                    assert_ne!(cert, Certificate::None, "{name} dt {dt} call {k}");
+                    assert!(f_ipm - f <= 1e-9 * f_ipm + 1e-18, "{name}: {f_ipm} vs {f}");
+                    // The call's certificate bounds its value: 1e-13 relative (1e-9 when
+                    // its own fallback ended in the interior point).
+                    let tol = if cert == Certificate::Barrier {
+                        1e-9
+                    } else {
+                        1e-12
+                    };
+                    assert!(
+                        f - f_ipm <= tol * f + 1e-18,
+                        "{name}: {f} vs {f_ipm} {cert:?}"
+                    );
+                }
+                // Advance the tilts as a call does.
+                rt.allocate(&w, &mut out);
             }
+            assert!(active > 100, "{name} dt {dt}: {active} active calls");
         }
     }
 
@@ -1069,58 +1079,51 @@ mod tests {
     #[test]
     fn the_sweeps_keep_the_start_feasible_and_save_newton_steps() {
         let mut sym = uniform(0x5eeb_u64);
-        for (name, v) in vehicles() {
-            for dt in [0.0, v.control_period_s()] {
-                let settings = AllocatorSettings {
-                    dt_s: dt,
-                    ..AllocatorSettings::default()
-                };
-                let mut rt = Realtime::new(&v, &settings).unwrap();
-                let mut out = rt.new_output();
-                let (mut with, mut without) = (0u32, 0u32);
-                for k in 0..300 {
-                    let s = [40.0, 150.0][k % 2];
-                    let w = wrench(&v, s, &mut sym);
-                    if rt.problem.begin(&w, &out, &mut rt.y).unwrap() {
-                        let limits = Limits {
-                            max_it: rt.primal_iterations,
-                            tol_abs: rt.tol_abs,
-                            tol_rel: rt.tol_rel,
-                        };
-                        let mut start = rt.y.clone();
-                        rt.problem.project_all(&mut start);
-                        let f0 = rt.problem.objective_solver(&start, &w);
-                        rt.primal.y.copy_from_slice(&start);
-                        let blocks = Blocks {
-                            g_blocks: &rt.g_blocks,
-                            gram: &rt.gram,
-                        };
-                        without += rt.primal.solve(&rt.problem, &w, limits, blocks).1;
-                        rt.primal.y.copy_from_slice(&start);
-                        rt.primal.sweep(&rt.problem, &w, START_SWEEPS);
-                        let p = &rt.problem;
-                        for i in 0..p.group_count() {
-                            let yi = [rt.primal.y[2 * i], rt.primal.y[2 * i + 1]];
-                            let d = p.set(i).distance(yi);
-                            assert!(
-                                d <= 1e-12 * p.set(i).r,
-                                "{name} dt {dt} call {k}: {d} N out"
-                            );
-                        }
-                        let f = rt.problem.objective_solver(&rt.primal.y, &w);
-                        assert!(f <= f0, "{name} dt {dt} call {k}: F {f0} -> {f}");
-                        with += rt.primal.solve(&rt.problem, &w, limits, blocks).1;
+        for (name, v, dt, mut rt) in allocators() {
+            let mut out = rt.new_output();
+            let (mut with, mut without) = (0u32, 0u32);
+            for k in 0..300 {
+                let s = [40.0, 150.0][k % 2];
+                let w = wrench(&v, s, &mut sym);
+                if rt.problem.begin(&w, &out, &mut rt.y).unwrap() {
+                    let limits = Limits {
+                        max_it: rt.primal_iterations,
+                        tol_abs: rt.tol_abs,
+                        tol_rel: rt.tol_rel,
+                    };
+                    let mut start = rt.y.clone();
+                    rt.problem.project_all(&mut start);
+                    let f0 = rt.problem.objective_solver(&start, &w);
+                    rt.primal.y.copy_from_slice(&start);
+                    let blocks = Blocks {
+                        g_blocks: &rt.g_blocks,
+                        gram: &rt.gram,
+                    };
+                    without += rt.primal.solve(&rt.problem, &w, limits, blocks).1;
+                    rt.primal.y.copy_from_slice(&start);
+                    rt.primal.sweep(&rt.problem, &w, START_SWEEPS);
+                    let p = &rt.problem;
+                    for i in 0..p.group_count() {
+                        let yi = [rt.primal.y[2 * i], rt.primal.y[2 * i + 1]];
+                        let d = p.set(i).distance(yi);
+                        assert!(
+                            d <= 1e-12 * p.set(i).r,
+                            "{name} dt {dt} call {k}: {d} N out"
+                        );
                     }
-                    rt.allocate(&w, &mut out);
+                    let f = rt.problem.objective_solver(&rt.primal.y, &w);
+                    assert!(f <= f0, "{name} dt {dt} call {k}: F {f0} -> {f}");
+                    with += rt.primal.solve(&rt.problem, &w, limits, blocks).1;
                 }
-                // Measured, steps without -> with per vehicle and dt: 1055 -> 636, 2353 -> 666,
-                // 1476 -> 206, 1389 -> 214, 1741 -> 467, 1138 -> 100, 2749 -> 1605, 3319 ->
-                // 645, 2360 -> 1151, 4105 -> 1092 (ratios 0.09 to 0.60).
-                assert!(
-                    f64::from(with) <= 0.7 * f64::from(without),
-                    "{name} dt {dt}: Newton steps {without} without the sweeps, {with} with"
-                );
+                rt.allocate(&w, &mut out);
             }
+            // Measured, steps without -> with per vehicle and dt: 1055 -> 636, 2353 -> 666,
+            // 1476 -> 206, 1389 -> 214, 1741 -> 467, 1138 -> 100, 2749 -> 1605, 3319 ->
+            // 645, 2360 -> 1151, 4105 -> 1092 (ratios 0.09 to 0.60).
+            assert!(
+                f64::from(with) <= 0.7 * f64::from(without),
+                "{name} dt {dt}: Newton steps {without} without the sweeps, {with} with"
+            );
         }
     }
 
@@ -1133,68 +1136,60 @@ mod tests {
     fn the_wrench_dual_certifies_attainable_saturating_calls() {
         let mut sym = uniform(0x0d0a_u64);
         let (mut triggered, mut attempted, mut certified) = (0, 0, 0);
-        for (name, v) in vehicles() {
-            for dt in [0.0, v.control_period_s()] {
-                let settings = AllocatorSettings {
-                    dt_s: dt,
-                    ..AllocatorSettings::default()
-                };
-                let mut rt = Realtime::new(&v, &settings).unwrap();
-                let mut out = rt.new_output();
-                for k in 0..600 {
-                    let s = [10.0, 30.0, 60.0][k % 3];
-                    let w = wrench(&v, s, &mut sym);
-                    if rt.problem.begin(&w, &out, &mut rt.y).unwrap() {
-                        let p = &rt.problem;
-                        rt.primal.y.copy_from_slice(&rt.y);
-                        p.project_all(&mut rt.primal.y);
-                        rt.primal.sweep(p, &w, START_SWEEPS);
-                        let f_start = p.objective_solver(&rt.primal.y, &w);
-                        let scale: f64 =
-                            0.5 * p.lambda * p.sets.iter().map(|s| s.r * s.r).sum::<f64>();
-                        if f_start < WRENCH_DUAL_TRIGGER * scale {
-                            triggered += 1;
-                            let limits = Limits {
-                                max_it: WRENCH_DUAL_ITERATIONS,
-                                tol_abs: rt.tol_abs,
-                                tol_rel: rt.tol_rel,
-                            };
-                            let start = rt.primal.y.clone();
-                            let (ok, it) = wrench_dual::solve(
-                                p,
-                                &rt.g_blocks,
-                                &w,
-                                &start,
-                                limits,
-                                &mut rt.y,
-                                &mut rt.y_try,
-                            );
-                            let f_dual = p.objective_solver(&rt.y, &w);
-                            let blocks = Blocks {
-                                g_blocks: &rt.g_blocks,
-                                gram: &rt.gram,
-                            };
-                            let limits = Limits {
-                                max_it: 200,
-                                ..limits
-                            };
-                            let (outcome, _) = rt.primal.solve(p, &w, limits, blocks);
-                            let f_primal = p.objective_solver(&rt.primal.y, &w);
-                            // A start the modes do not determine is declined at once.
-                            attempted += usize::from(ok || it > 0);
-                            if ok {
-                                certified += 1;
-                                if outcome == PrimalOutcome::Certified {
-                                    assert!(
-                                        (f_dual - f_primal).abs() <= 1e-12 * f_primal + 1e-18,
-                                        "{name} dt {dt} call {k}: {f_dual} vs {f_primal}"
-                                    );
-                                }
+        for (name, v, dt, mut rt) in allocators() {
+            let mut out = rt.new_output();
+            for k in 0..600 {
+                let s = [10.0, 30.0, 60.0][k % 3];
+                let w = wrench(&v, s, &mut sym);
+                if rt.problem.begin(&w, &out, &mut rt.y).unwrap() {
+                    let p = &rt.problem;
+                    rt.primal.y.copy_from_slice(&rt.y);
+                    p.project_all(&mut rt.primal.y);
+                    rt.primal.sweep(p, &w, START_SWEEPS);
+                    let f_start = p.objective_solver(&rt.primal.y, &w);
+                    let scale: f64 = 0.5 * p.lambda * p.sets.iter().map(|s| s.r * s.r).sum::<f64>();
+                    if f_start < WRENCH_DUAL_TRIGGER * scale {
+                        triggered += 1;
+                        let limits = Limits {
+                            max_it: WRENCH_DUAL_ITERATIONS,
+                            tol_abs: rt.tol_abs,
+                            tol_rel: rt.tol_rel,
+                        };
+                        let start = rt.primal.y.clone();
+                        let (ok, it) = wrench_dual::solve(
+                            p,
+                            &rt.g_blocks,
+                            &w,
+                            &start,
+                            limits,
+                            &mut rt.y,
+                            &mut rt.y_try,
+                        );
+                        let f_dual = p.objective_solver(&rt.y, &w);
+                        let blocks = Blocks {
+                            g_blocks: &rt.g_blocks,
+                            gram: &rt.gram,
+                        };
+                        let limits = Limits {
+                            max_it: 200,
+                            ..limits
+                        };
+                        let (outcome, _) = rt.primal.solve(p, &w, limits, blocks);
+                        let f_primal = p.objective_solver(&rt.primal.y, &w);
+                        // A start the modes do not determine is declined at once.
+                        attempted += usize::from(ok || it > 0);
+                        if ok {
+                            certified += 1;
+                            if outcome == PrimalOutcome::Certified {
+                                assert!(
+                                    (f_dual - f_primal).abs() <= 1e-12 * f_primal + 1e-18,
+                                    "{name} dt {dt} call {k}: {f_dual} vs {f_primal}"
+                                );
                             }
                         }
                     }
-                    rt.allocate(&w, &mut out);
                 }
+                rt.allocate(&w, &mut out);
             }
         }
         // Measured, certified of attempted per vehicle and dt: 61 of 68, 85 of 102, none
