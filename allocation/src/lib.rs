@@ -85,7 +85,7 @@
 //! of its scale is slow (a near-degenerate optimum, see the weaknesses): after one, full
 //! steps get a second-order correction (the retraction's curvature moves the wrench at
 //! second order; one more solve with the step's factor, `c = -H^-1 J^T A^T W e`, cancels
-//! it), and after five in a row the run hands over to the fallbacks.
+//! it), and after five in a row the run hands over to the wrench dual, then the fallbacks.
 //!
 //! **Certificate, needing no second solver.** With the multipliers of the final modes kept
 //! where nonnegative, the Lagrangian `L` is a quadratic with Hessian `Q = H + M`
@@ -127,7 +127,9 @@
 //! free groups, arc directions and edge positions; declined when that gives fewer than six
 //! equations), takes at most 8 steps, and certifies ([`Certificate::DualGap`]) when (D3) is
 //! below the gap tolerance and the reduced gradient below 1e-7 of its scale; otherwise the
-//! primal method starts from the better of its point and the sweeps'. On 20,000 random
+//! primal method starts from the better of its point and the sweeps'. On a call it did not
+//! take first, it also runs when the primal method's stall rule fires (see below), from the
+//! primal method's point, before the other fallbacks. On 20,000 random
 //! wrenches like the bench's saturated ones it took 518 calls and certified 481 (93%) in 3.7
 //! steps on average, where the primal method took 8.2 from the same start; on five geometries
 //! with and without the rate limit, 387 of the 419 it attempted

@@ -653,7 +653,8 @@ impl Realtime {
         let p = &self.problem;
         let f_start = p.objective_solver(&self.primal.y, w);
         let lambda_scale: f64 = 0.5 * p.lambda * p.sets.iter().map(|s| s.r * s.r).sum::<f64>();
-        if f_start < WRENCH_DUAL_TRIGGER * lambda_scale {
+        let wd_first_free = f_start >= WRENCH_DUAL_TRIGGER * lambda_scale;
+        if !wd_first_free {
             // An attainable wrench or nearly so: the wrench dual first.
             let limits = Limits {
                 max_it: WRENCH_DUAL_ITERATIONS,
@@ -699,6 +700,35 @@ impl Realtime {
             self.y_prev.copy_from_slice(&self.y);
             self.have_prev = true;
             return (Status::Solved, iterations, Certificate::DualGap);
+        }
+        if outcome == PrimalOutcome::Capped && it < self.primal_iterations && wd_first_free {
+            // The primal method crawled (its stall rule: an optimum resting on lambda that the
+            // trigger above missed): the wrench dual from its point, before the other fallbacks
+            // (measured on the bench: p99.9 14.7-18 -> 13.5-15.6 us, the eight-group vehicle's
+            // p99 on active calls 20-24 -> 18 us; handing over after 3 slow steps instead of 5
+            // cut more steps but made the hardest call 22 -> 37 us).
+            let p = &self.problem;
+            let limits = Limits {
+                max_it: WRENCH_DUAL_ITERATIONS,
+                tol_abs: self.tol_abs,
+                tol_rel: self.tol_rel,
+            };
+            let (ok, it) = wrench_dual::solve(
+                p,
+                &self.g_blocks,
+                w,
+                &self.primal.y,
+                limits,
+                &mut self.y,
+                &mut self.y_try,
+            );
+            iterations += it;
+            p.project_all(&mut self.y);
+            if ok {
+                self.y_prev.copy_from_slice(&self.y);
+                self.have_prev = true;
+                return (Status::Solved, iterations, Certificate::DualGap);
+            }
         }
         // Hand over to the dual active set: it certifies the primal's point with one
         // evaluation, or finishes from it.

@@ -102,7 +102,8 @@ fn the_cap_is_the_documented_sum() {
 #[test]
 fn the_primal_method_certifies_nearly_every_call() {
     // (vehicle, dt > 0, most fallback certificates allowed, most barrier ones), of 1500 calls.
-    // Measured with the interior point and the early releases off after a bounce: 0/0, 3/0,
+    // Measured with the start's sweeps and the wrench dual: 0/0, 4/0, 0/0, 0/0, 1/0, 0/0,
+    // 2/0, 12/1; with the interior point and the early releases off after a bounce: 0/0, 3/0,
     // 0/0, 0/0, 0/0, 0/0, 4/0, 14/7; with the log barrier before them: 0/0, 2/0, 0/0, 0/0,
     // 0/0, 1/1, 3/0, 15/5; before the three fixes: 0/0, 305/149, 1284/49, 1284/49, 35/26,
     // 10/10, 32/25, 601/456; with the fixes but without the second-order correction of
