@@ -704,9 +704,10 @@ impl Realtime {
         if outcome == PrimalOutcome::Capped && it < self.primal_iterations && wd_first_free {
             // The primal method crawled (its stall rule: an optimum resting on lambda that the
             // trigger above missed): the wrench dual from its point, before the other fallbacks
-            // (measured on the bench: p99.9 14.7-18 -> 13.5-15.6 us, the eight-group vehicle's
-            // p99 on active calls 20-24 -> 18 us; handing over after 3 slow steps instead of 5
-            // cut more steps but made the hardest call 22 -> 37 us).
+            // (measured on the bench, three runs each way, interleaved: p99.9 18.6-18.9 ->
+            // 15.1-15.3 us, p99 on active calls 8.1-8.3 -> 7.5-7.7 us, the eight-group
+            // vehicle's 20.3-22.5 -> 17.7-18.7 us; handing over after 3 slow steps instead of
+            // 5 cut more steps but made the hardest call 22 -> 37 us).
             let p = &self.problem;
             let limits = Limits {
                 max_it: WRENCH_DUAL_ITERATIONS,
