@@ -656,39 +656,19 @@ impl Realtime {
         let wd_first_free = f_start >= WRENCH_DUAL_TRIGGER * lambda_scale;
         if !wd_first_free {
             // An attainable wrench or nearly so: the wrench dual first.
-            let limits = Limits {
-                max_it: WRENCH_DUAL_ITERATIONS,
-                tol_abs: self.tol_abs,
-                tol_rel: self.tol_rel,
-            };
-            let (ok, it) = wrench_dual::solve(
-                p,
-                &self.g_blocks,
-                w,
-                &self.primal.y,
-                limits,
-                &mut self.y,
-                &mut self.y_try,
-            );
+            let (ok, it) = self.wrench_dual_from_primal(w);
             iterations += it;
-            p.project_all(&mut self.y);
             if ok {
-                self.y_prev.copy_from_slice(&self.y);
-                self.have_prev = true;
                 return (Status::Solved, iterations, Certificate::DualGap);
             }
-            if p.objective_solver(&self.y, w) < f_start {
+            if self.problem.objective_solver(&self.y, w) < f_start {
                 self.primal.y.copy_from_slice(&self.y);
             }
         }
         let (outcome, it) = self.primal.solve(
             &self.problem,
             w,
-            Limits {
-                max_it: self.primal_iterations,
-                tol_abs: self.tol_abs,
-                tol_rel: self.tol_rel,
-            },
+            self.limits(self.primal_iterations),
             Blocks {
                 g_blocks: &self.g_blocks,
                 gram: &self.gram,
@@ -708,26 +688,9 @@ impl Realtime {
             // 15.1-15.3 us, p99 on active calls 8.1-8.3 -> 7.5-7.7 us, the eight-group
             // vehicle's 20.3-22.5 -> 17.7-18.7 us; handing over after 3 slow steps instead of
             // 5 cut more steps but made the hardest call 22 -> 37 us).
-            let p = &self.problem;
-            let limits = Limits {
-                max_it: WRENCH_DUAL_ITERATIONS,
-                tol_abs: self.tol_abs,
-                tol_rel: self.tol_rel,
-            };
-            let (ok, it) = wrench_dual::solve(
-                p,
-                &self.g_blocks,
-                w,
-                &self.primal.y,
-                limits,
-                &mut self.y,
-                &mut self.y_try,
-            );
+            let (ok, it) = self.wrench_dual_from_primal(w);
             iterations += it;
-            p.project_all(&mut self.y);
             if ok {
-                self.y_prev.copy_from_slice(&self.y);
-                self.have_prev = true;
                 return (Status::Solved, iterations, Certificate::DualGap);
             }
         }
@@ -831,11 +794,7 @@ impl Realtime {
         let (outcome, it) = self.primal.solve(
             &self.problem,
             w,
-            Limits {
-                max_it: PRIMAL_POLISH,
-                tol_abs: self.tol_abs,
-                tol_rel: self.tol_rel,
-            },
+            self.limits(PRIMAL_POLISH),
             Blocks {
                 g_blocks: &self.g_blocks,
                 gram: &self.gram,
@@ -853,6 +812,37 @@ impl Realtime {
         self.y_prev.copy_from_slice(&self.y);
         self.have_prev = true;
         (Status::Solved, iterations, certificate)
+    }
+
+    /// A run's cap and the call's gap tolerance.
+    fn limits(&self, max_it: u32) -> Limits {
+        Limits {
+            max_it,
+            tol_abs: self.tol_abs,
+            tol_rel: self.tol_rel,
+        }
+    }
+
+    /// The wrench dual from the primal method's current point into `self.y` (projected onto
+    /// the sets: a rounding move); a certified point becomes the next call's warm start.
+    /// Returns whether it certified and its steps.
+    fn wrench_dual_from_primal(&mut self, w: &Vec6) -> (bool, u32) {
+        let limits = self.limits(WRENCH_DUAL_ITERATIONS);
+        let (ok, it) = wrench_dual::solve(
+            &self.problem,
+            &self.g_blocks,
+            w,
+            &self.primal.y,
+            limits,
+            &mut self.y,
+            &mut self.y_try,
+        );
+        self.problem.project_all(&mut self.y);
+        if ok {
+            self.y_prev.copy_from_slice(&self.y);
+            self.have_prev = true;
+        }
+        (ok, it)
     }
 
     /// True when the primal method's point is certified: by the method itself, or by the
@@ -1117,11 +1107,7 @@ mod tests {
                 let s = [40.0, 150.0][k % 2];
                 let w = wrench(&v, s, &mut sym);
                 if rt.problem.begin(&w, &out, &mut rt.y).unwrap() {
-                    let limits = Limits {
-                        max_it: rt.primal_iterations,
-                        tol_abs: rt.tol_abs,
-                        tol_rel: rt.tol_rel,
-                    };
+                    let limits = rt.limits(rt.primal_iterations);
                     let mut start = rt.y.clone();
                     rt.problem.project_all(&mut start);
                     let f0 = rt.problem.objective_solver(&start, &w);
@@ -1181,11 +1167,7 @@ mod tests {
                     let scale: f64 = 0.5 * p.lambda * p.sets.iter().map(|s| s.r * s.r).sum::<f64>();
                     if f_start < WRENCH_DUAL_TRIGGER * scale {
                         triggered += 1;
-                        let limits = Limits {
-                            max_it: WRENCH_DUAL_ITERATIONS,
-                            tol_abs: rt.tol_abs,
-                            tol_rel: rt.tol_rel,
-                        };
+                        let limits = rt.limits(WRENCH_DUAL_ITERATIONS);
                         let start = rt.primal.y.clone();
                         let (ok, it) = wrench_dual::solve(
                             p,

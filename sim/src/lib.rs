@@ -46,6 +46,7 @@
 //! a pinhole without multipath; estimation noise is white plus drift, not a filter's dynamics.
 
 pub mod actuators;
+pub mod bench_sequences;
 pub mod builtin;
 pub mod camera;
 pub mod disturbance;

@@ -11,6 +11,7 @@ use std::time::Instant;
 use anyhow::{Context, Result};
 use omav_allocation::{Allocator, AllocatorSettings, Status, Strategy};
 use omav_model::Vehicle;
+use omav_sim::bench_sequences::{Sequence, sequences};
 use serde::Serialize;
 
 /// Arguments of `omav bench`.
@@ -67,83 +68,6 @@ struct Hard {
     dt_s: f64,
     tilts: Vec<f64>,
     wrench: [f64; 6],
-}
-
-/// splitmix64: a small, seeded, portable generator.
-struct Rng(u64);
-
-impl Rng {
-    fn next_f64(&mut self) -> f64 {
-        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-        z ^= z >> 31;
-        (z >> 11) as f64 / (1u64 << 53) as f64
-    }
-    /// Uniform in [-1, 1].
-    fn sym(&mut self) -> f64 {
-        2.0 * self.next_f64() - 1.0
-    }
-}
-
-/// A named wrench sequence and the `dt` it runs at.
-pub struct Sequence {
-    dt_s: f64,
-    wrenches: Vec<[f64; 6]>,
-}
-
-/// The three seeded sequences, `len` wrenches each.
-pub fn sequences(v: &Vehicle, len: usize) -> Vec<Sequence> {
-    let mg = v.weight_n();
-    let dt = v.control_period_s();
-    let mut rng = Rng(0x5eed_0001);
-    let smooth = (0..len)
-        .map(|k| {
-            let t = k as f64 * dt;
-            // Hover with a slow trajectory: lateral forces up to 6 N, torques up to 0.6 N m,
-            // and a push of 15 N along x every 20 s (the tool pressing on a wall).
-            let push = if (t % 20.0) > 12.0 { 15.0 } else { 0.0 };
-            [
-                4.0 * (0.5 * t).sin() + push + 0.05 * rng.sym(),
-                3.0 * (0.31 * t).cos() + 0.05 * rng.sym(),
-                mg + 3.0 * (0.7 * t).sin() + 0.05 * rng.sym(),
-                0.4 * (1.1 * t).sin() + 0.01 * rng.sym(),
-                0.3 * (0.9 * t).cos() + 0.01 * rng.sym(),
-                0.2 * (0.4 * t).sin() + 0.01 * rng.sym(),
-            ]
-        })
-        .collect();
-    let mut random = |f: f64, tq: f64| -> Vec<[f64; 6]> {
-        (0..len)
-            .map(|_| {
-                [
-                    f * rng.sym(),
-                    f * rng.sym(),
-                    mg + f * rng.sym(),
-                    tq * rng.sym(),
-                    tq * rng.sym(),
-                    tq * rng.sym(),
-                ]
-            })
-            .collect()
-    };
-    let aggressive = random(30.0, 3.0);
-    let saturated = random(150.0, 15.0);
-    vec![
-        Sequence {
-            dt_s: dt,
-            wrenches: smooth,
-        },
-        Sequence {
-            dt_s: 0.0,
-            wrenches: aggressive,
-        },
-        Sequence {
-            dt_s: 0.0,
-            wrenches: saturated,
-        },
-    ]
 }
 
 fn percentile(sorted: &[f64], q: f64) -> f64 {

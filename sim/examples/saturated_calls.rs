@@ -1,0 +1,59 @@
+//! Replays `omav bench`'s saturated sequence (random wrenches far outside the attainable set,
+//! forces up to 150 N, torques up to 15 N m, independent calls) through the `realtime`
+//! allocator on the paper's vehicle, for deterministic profiling with callgrind:
+//!
+//! ```text
+//! cargo build --release -p omav-sim --example saturated_calls
+//! valgrind --tool=callgrind target/release/examples/saturated_calls 10000
+//! ```
+//!
+//! The argument is the number of calls (default 40,000, the bench's; with 0 only the
+//! sequences are built, whose instructions to subtract). It prints the calls' time
+//! percentiles (noisy: use the bench for timing) and their total iterations (deterministic:
+//! a change in the solver's path shows).
+
+// A command-line program: its report goes to stdout.
+#![allow(clippy::print_stdout)]
+
+use std::time::Instant;
+
+use omav_allocation::{Allocator, AllocatorSettings, Realtime};
+use omav_model::Vehicle;
+use omav_sim::bench_sequences::sequences;
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let calls: usize = match std::env::args().nth(1) {
+        Some(a) => a.parse()?,
+        None => 40_000,
+    };
+    let v = Vehicle::bodie2019();
+    // The bench's sequences at its length, so the saturated one is the same calls.
+    let saturated = sequences(&v, 40_000.max(calls)).swap_remove(2);
+    let settings = AllocatorSettings {
+        dt_s: saturated.dt_s,
+        ..AllocatorSettings::default()
+    };
+    let mut rt = Realtime::new(&v, &settings)?;
+    let mut out = rt.new_output();
+    let mut times = Vec::with_capacity(calls);
+    let mut iterations = 0u64;
+    for w in saturated.wrenches.iter().take(calls) {
+        let t0 = Instant::now();
+        let info = rt.allocate(w, &mut out);
+        times.push(t0.elapsed().as_secs_f64() * 1e6);
+        iterations += u64::from(info.iterations);
+    }
+    if times.is_empty() {
+        println!("0 calls (the sequences' setup alone)");
+        return Ok(());
+    }
+    times.sort_by(f64::total_cmp);
+    let q = |f: f64| times[((times.len() - 1) as f64 * f).round() as usize];
+    println!(
+        "{calls} calls: p50 {:.3} us, p97 {:.3} us, p99 {:.3} us; {iterations} iterations",
+        q(0.5),
+        q(0.97),
+        q(0.99)
+    );
+    Ok(())
+}
