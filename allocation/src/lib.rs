@@ -157,8 +157,29 @@
 //! so `F(y) - F* <= sum_i mu_i (r_i^2 - |y_i|^2) / 2 + sum_e z_e s_e + 1/2 v^T Q^-1 v` (the
 //! form of (M2)-(M3), `v` the Lagrangian's gradient). Past every cap the best feasible
 //! point of all phases is returned as `MaxIterations`. [`Realtime::iteration_cap`] is the sum
-//! of the caps (94 steps for six groups), so the worst case is a fixed, data-independent
-//! amount of work; every step is one 6 x 6, `k x k` (`k <= 2 n`) or `2n x 2n` factorization.
+//! of the caps (94 steps for six groups); every step is one 6 x 6, `k x k` (`k <= 2 n`) or
+//! `2n x 2n` factorization.
+//!
+//! **The work budget.** The caps alone allow more work than a 1 kHz loop can spare (77 us at
+//! each phase's measured cost, mostly the interior point's 30 iterations), and no call needs
+//! all of them at once. So one call also has a work budget ([`Realtime::work_budget`]: 720
+//! units for up to six groups, `150 n - 180` above), in units of a tenth of a primal step.
+//! Every run and step of a phase is charged its weight ([`Realtime::work_weights`], its
+//! mean cost relative to a primal step: 8 a wrench-dual step and 32 its start, 10 a primal
+//! step, 15 a dual active-set step or mode round, 25 an interior-point iteration), and a
+//! phase takes only the steps the work left affords. With `c_p` phase `p`'s measured cost
+//! per step and `a_p` its fixed cost per run (`r_p` runs),
+//!
+//! ```text
+//! T_call <= T_start + sum_p r_p a_p + B max_p (c_p / weight_p)                            (B1)
+//! ```
+//!
+//! whatever the data: `omav bench` measures every term (each phase alone, [`Realtime::run_phase`]):
+//! 42 us on the paper's vehicle. The budget is 1.25 times the hardest call measured there
+//! (573 units of `omav bench`'s 120,000 calls, 431 of the certified tests'); a call that would
+//! need more returns its best feasible point as `MaxIterations` (none in the bench or the
+//! tests; `the_work_budget_bounds_every_call` shows that a small budget binds and stays
+//! feasible).
 //!
 //! **Why this method.** The dual methods we tried first converge slowly or cycle when many
 //! groups saturate: the dual of the wrench (one variable per wrench component) is nearly
@@ -182,10 +203,11 @@
 //! free group's piece of (D1) is a sliver (`|q_i| <= lambda r_i`); a variant with the free
 //! groups' forces as unknowns beside `n` certified 84% of those calls in about 3.4 steps, but
 //! its failures and its cost per step made the bench slower (measured, not kept). The worst
-//! case is bounded by the caps but not small: the hardest call found takes 39 steps in about
-//! 22 us (`worst_case_us` of `omav bench`); the caps (94 steps, 30 of them interior-point
-//! iterations of about 15k instructions, callgrind on its cold-start unit test, 1.2-1.5 us)
-//! bound it at about 70 us.
+//! case is bounded but not small: the hardest call found takes 39 steps in about 22 us
+//! (`worst_case_us` of `omav bench`), and the bound (B1) is about 42 us, twice that: the
+//! budget must cover a call that runs every fallback, and the interior point's iterations
+//! (about 14k instructions each, 1.4 us) are the costliest. On the eight-group vehicle
+//! (16 x 16 interior-point systems) the bound is about 120 us.
 //!
 //! ## Tilts, idle speed, priorities, faults
 //! - Tilts are continuous: `a = a_prev + atan2(sin(a - a_prev), cos(a - a_prev))` never jumps
@@ -255,7 +277,7 @@ pub use error::AllocError;
 pub use osqp_impl::Osqp;
 pub use pinv::Pinv;
 pub use problem::ReferenceProblem;
-pub use realtime::Realtime;
+pub use realtime::{Phase, Realtime};
 
 use alloc::vec::Vec;
 use omav_model::Vehicle;

@@ -12,8 +12,9 @@
 //!
 //! **Weakness**: the work of an active call grows with how far the start is from the
 //! solution; independent random wrenches far outside the attainable set take about six
-//! Newton steps from a cold start. Every phase is capped; past the caps the output is feasible
-//! with the best point found and flagged [`Status::MaxIterations`].
+//! Newton steps from a cold start. Every phase is capped, and one call's phases share a work
+//! budget (the crate docs, eq. (B1)); past them the output is feasible with the best point
+//! found and flagged [`Status::MaxIterations`].
 
 use crate::interior::Interior;
 use crate::linalg::{Chol6, Mat6, Vec6, cholesky_in_place, cholesky_solve_in_place};
@@ -32,6 +33,7 @@ use omav_model::math::sqrt;
 
 /// Primal steps that polish a point the dual fallback certified.
 const PRIMAL_POLISH: u32 = 4;
+
 /// Block coordinate descent sweeps over the groups before the primal method, from its start
 /// (see the crate docs). Measured on 10,000 of the bench's saturated wrenches, mean Newton
 /// steps after 0, 2, 3, 4, 6 and 8 sweeps: 6.5, 4.3, 3.9, 3.6, 3.1, 2.8; a sweep costs about a
@@ -43,6 +45,31 @@ const START_SWEEPS: u32 = 4;
 const WRENCH_DUAL_TRIGGER: f64 = 1e4;
 /// The wrench dual's cap on Newton steps.
 const WRENCH_DUAL_ITERATIONS: u32 = 8;
+/// The work budget of one call, `max(WORK_MIN, WORK_PER_GROUP n - WORK_LESS)` units for `n`
+/// groups (a unit is a tenth of a primal step: 72 primal steps' worth for up to six groups).
+/// Each phase's run and each of its steps is charged at its weight: its mean cost relative to
+/// a primal step, measured by `omav bench`'s phase table on the paper's vehicle (a primal step
+/// 0.38-0.57 us, without and with the rate limit; the wrench dual's start 1.6-1.9 us and step
+/// 0.40-0.44 us; a dual active-set step 0.81-0.83 us; an interior-point iteration 1.36-1.38
+/// us). A phase takes
+/// only the steps the work left affords (the wrench dual, the dual active set and the
+/// interior point none at all when it affords none), so one call's work is bounded by the
+/// budget whatever the data; past it the best feasible point is returned as
+/// [`Status::MaxIterations`]. The budget is 1.25 times the hardest call measured on the paper's
+/// vehicle (573 units in `omav bench`'s 120,000 calls, 431 in the certified tests).
+const WORK_MIN: u32 = 720;
+const WORK_PER_GROUP: u32 = 150;
+const WORK_LESS: u32 = 180;
+/// A phase's weights in work units: per run and per step.
+#[derive(Debug, Clone, Copy)]
+struct Weight {
+    run: u32,
+    step: u32,
+}
+const WRENCH_DUAL_WORK: Weight = Weight { run: 32, step: 8 };
+const PRIMAL_WORK: Weight = Weight { run: 1, step: 10 };
+const DUAL_WORK: Weight = Weight { run: 0, step: 15 };
+const INTERIOR_WORK: Weight = Weight { run: 0, step: 25 };
 /// Armijo sufficient-increase constant.
 const ARMIJO: f64 = 1e-4;
 /// A stall at the rounding level is accepted when the gap is below this share of `F`.
@@ -144,6 +171,11 @@ pub struct Realtime {
     line_search_max: u32,
     tol_rel: f64,
     tol_abs: f64,
+    /// The work budget of a call, the work left in this call, and the work the last call
+    /// used, units.
+    work_budget: u32,
+    work_left: u32,
+    work_used: u32,
 }
 
 /// A mode valid for the set (a warm start from a step with other sets is sanitized).
@@ -236,7 +268,180 @@ fn evaluate(
     Some(Eval { d, chol, u })
 }
 
+/// One phase of [`Realtime`]'s path, run alone by [`Realtime::run_phase`] to measure its cost
+/// per step (`omav bench`'s bound from the caps).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Phase {
+    /// What every active call does besides its steps: the pseudo-inverse and the membership
+    /// check, the start's projection and sweeps, and the output (rotor speeds and tilts).
+    Start,
+    /// The wrench dual (eqs. (D1)-(D3)) from the sweeps' point.
+    WrenchDual,
+    /// The primal active-set Newton method from the sweeps' point.
+    Primal,
+    /// The dual active set on the disc multipliers (the first fallback and the polish), from
+    /// every group free and zero multipliers.
+    DualActiveSet,
+    /// The primal-dual interior point from the clipped pseudo-inverse (a cold start), to the
+    /// tight gap.
+    InteriorPoint,
+}
+
+impl Phase {
+    /// Every phase, [`Phase::Start`] first.
+    pub const ALL: [Phase; 5] = [
+        Phase::Start,
+        Phase::WrenchDual,
+        Phase::Primal,
+        Phase::DualActiveSet,
+        Phase::InteriorPoint,
+    ];
+
+    /// The phase's name in reports.
+    #[must_use]
+    pub const fn name(self) -> &'static str {
+        match self {
+            Phase::Start => "start",
+            Phase::WrenchDual => "wrench_dual",
+            Phase::Primal => "primal",
+            Phase::DualActiveSet => "dual_active_set",
+            Phase::InteriorPoint => "interior_point",
+        }
+    }
+}
+
 impl Realtime {
+    /// How many steps of `phase` one call can take at most: the wrench dual's cap (it runs
+    /// once), the primal method's and its polish's, the dual active set's two runs (the
+    /// fallback and the polish) and the interior point's (its loose and tight runs share
+    /// one). They sum to [`Realtime::iteration_cap`]; [`Phase::Start`] happens once (0 steps).
+    #[must_use]
+    pub fn phase_cap(&self, phase: Phase) -> u32 {
+        match phase {
+            Phase::Start => 0,
+            Phase::WrenchDual => WRENCH_DUAL_ITERATIONS,
+            Phase::Primal => self.primal_iterations + PRIMAL_POLISH,
+            Phase::DualActiveSet => self.max_iterations + self.polish_iterations,
+            Phase::InteriorPoint => self.interior_iterations,
+        }
+    }
+
+    /// Runs one phase alone on `wrench` at its full cap and writes the output of its point
+    /// (for benchmarks: timing these calls over many wrenches, less [`Phase::Start`]'s time,
+    /// over the steps gives each phase's cost per step). Returns the steps taken, 0 on the
+    /// fast path (the unconstrained optimum is feasible: no phase runs), `None` for a
+    /// non-finite wrench or an output of the wrong size (the output is untouched).
+    ///
+    /// ```
+    /// use omav_allocation::{Allocator, AllocatorSettings, Phase, Realtime};
+    /// use omav_model::Vehicle;
+    ///
+    /// let v = Vehicle::bodie2019();
+    /// let mut rt = Realtime::new(&v, &AllocatorSettings::default()).unwrap();
+    /// let mut out = rt.new_output();
+    /// let far = [80.0, -60.0, 150.0, 6.0, -5.0, 3.0];
+    /// let steps = rt.run_phase(Phase::InteriorPoint, &far, &mut out).unwrap();
+    /// assert!(steps > 0 && steps <= rt.phase_cap(Phase::InteriorPoint));
+    /// assert_eq!(rt.run_phase(Phase::Primal, &[f64::NAN; 6], &mut out), None);
+    /// ```
+    pub fn run_phase(
+        &mut self,
+        phase: Phase,
+        wrench: &[f64; 6],
+        out: &mut AllocationOutput,
+    ) -> Option<u32> {
+        if self.revision != self.problem.revision {
+            self.refresh();
+        }
+        let active = self.problem.begin(wrench, out, &mut self.y).ok()?;
+        if !active {
+            self.problem.finish_unconstrained(wrench, &self.y, out);
+            return Some(0);
+        }
+        self.have_prev = false;
+        self.work_left = u32::MAX;
+        let w = wrench;
+        self.primal.y.copy_from_slice(&self.y);
+        self.problem.project_all(&mut self.primal.y);
+        let blocks = Blocks {
+            g_blocks: &self.g_blocks,
+            gram: &self.gram,
+        };
+        let steps = match phase {
+            Phase::Start | Phase::WrenchDual | Phase::Primal => {
+                self.primal.sweep(&self.problem, w, START_SWEEPS);
+                let steps = match phase {
+                    Phase::WrenchDual => self.wrench_dual_from_primal(w).1,
+                    Phase::Primal => {
+                        let limits = self.limits(self.primal_iterations);
+                        self.primal.solve(&self.problem, w, limits, blocks).1
+                    }
+                    _ => 0,
+                };
+                if phase != Phase::WrenchDual {
+                    self.y.copy_from_slice(&self.primal.y);
+                }
+                steps
+            }
+            Phase::DualActiveSet => {
+                for i in 0..self.problem.group_count() {
+                    self.mode[i] = sanitize(self.problem.set(i), Mode::Free);
+                    self.mu[i] = 0.0;
+                }
+                let (_, steps) = self.active_set(w, self.max_iterations);
+                self.y.copy_from_slice(&self.y_proj);
+                self.problem.project_all(&mut self.y);
+                steps
+            }
+            Phase::InteriorPoint => {
+                self.interior.start(&self.problem, w, &self.primal.y);
+                let limits = Limits {
+                    max_it: self.interior_iterations,
+                    tol_abs: self.tol_abs,
+                    tol_rel: self.interior_tolerance,
+                };
+                let (_, steps) = self.interior.solve(&self.problem, w, limits, blocks);
+                self.y.copy_from_slice(&self.interior.y);
+                steps
+            }
+        };
+        self.problem
+            .finish(w, &self.y, out, Status::MaxIterations, steps, true);
+        Some(steps)
+    }
+
+    /// One call's work budget, in work units (see [`Realtime::work_weights`]): `max(720, 150
+    /// n - 180)` for `n` groups, 72 primal steps' worth for up to six. A call's phases run
+    /// only the steps the budget left affords, so the budget bounds one call's work whatever
+    /// the data, below [`Realtime::iteration_cap`]'s bound where the caps would exceed it.
+    #[must_use]
+    pub fn work_budget(&self) -> u32 {
+        self.work_budget
+    }
+
+    /// A phase's weights in work units, `(per run, per step)`: the mean cost of a run's fixed
+    /// part and of a step relative to a primal step's 10 units (measured on the paper's
+    /// vehicle; a dual active-set step's weight also charges each of its mode rounds).
+    /// `(0, 0)` for [`Phase::Start`], which every active call does once, outside the budget.
+    #[must_use]
+    pub fn work_weights(phase: Phase) -> (u32, u32) {
+        let w = match phase {
+            Phase::Start => Weight { run: 0, step: 0 },
+            Phase::WrenchDual => WRENCH_DUAL_WORK,
+            Phase::Primal => PRIMAL_WORK,
+            Phase::DualActiveSet => DUAL_WORK,
+            Phase::InteriorPoint => INTERIOR_WORK,
+        };
+        (w.run, w.step)
+    }
+
+    /// The work units the last call used of [`Realtime::work_budget`] (0 on the fast path and
+    /// for a rejected input).
+    #[must_use]
+    pub fn work_used(&self) -> u32 {
+        self.work_used
+    }
+
     /// The most iterations one call can take (every phase capped): wrench-dual Newton steps,
     /// primal Newton steps, dual Newton steps of the fallback, interior-point iterations (one
     /// cap for its loose and tight runs together) and the polishes, `8 + 4 n + 8 +
@@ -610,23 +815,47 @@ impl Realtime {
     /// Returns (certified, Newton steps).
     fn active_set(&mut self, w: &Vec6, max_newton: u32) -> (bool, u32) {
         let rounds = MODE_ROUNDS_PER_GROUP * self.problem.group_count() as u32 + 2;
+        // Each mode round's evaluation and each Newton step is a unit of the phase's work.
+        let work = self.affordable(u32::MAX, DUAL_WORK);
         let mut iterations = 0;
-        for _ in 0..rounds {
+        let mut certified = false;
+        let mut round = 0;
+        while round < rounds && round + iterations < work {
+            round += 1;
             self.setup_modes();
             let Some(e) = self.eval_current(w) else {
-                return (false, iterations);
+                break;
             };
-            let budget = max_newton.saturating_sub(iterations);
+            let budget = max_newton
+                .saturating_sub(iterations)
+                .min(work - round - iterations);
             let (outcome, it, e) = self.newton(w, e, budget);
             iterations += it;
             if outcome != Outcome::Converged {
-                return (false, iterations);
+                break;
             }
             if !self.update_modes(&e.u) {
-                return (true, iterations);
+                certified = true;
+                break;
             }
         }
-        (false, iterations)
+        self.charge(round + iterations, DUAL_WORK);
+        (certified, iterations)
+    }
+
+    /// How many steps of a phase the work left affords, at most `cap` (0: the phase does not
+    /// run, its run's weight included).
+    fn affordable(&self, cap: u32, weight: Weight) -> u32 {
+        match self.work_left.checked_sub(weight.run) {
+            Some(left) => (left / weight.step).min(cap),
+            None => 0,
+        }
+    }
+
+    /// Charges a run of `steps` steps to the work left.
+    fn charge(&mut self, steps: u32, weight: Weight) {
+        let w = weight.run + steps * weight.step;
+        self.work_left = self.work_left.saturating_sub(w);
     }
 
     /// Exact path: the active set from the previous step's modes and multipliers (or the
@@ -635,6 +864,7 @@ impl Realtime {
     /// status, the Newton and interior-point iterations of all phases, and the certificate.
     fn solve_active(&mut self, w: &Vec6) -> (Status, u32, Certificate) {
         let n = self.problem.group_count();
+        self.work_left = self.work_budget();
         // Start of the primal method: the better of the clipped pseudo-inverse and the
         // previous solution (both feasible after projection onto this step's sets).
         let p = &self.problem;
@@ -665,15 +895,17 @@ impl Realtime {
                 self.primal.y.copy_from_slice(&self.y);
             }
         }
+        let primal_cap = self.affordable(self.primal_iterations, PRIMAL_WORK);
         let (outcome, it) = self.primal.solve(
             &self.problem,
             w,
-            self.limits(self.primal_iterations),
+            self.limits(primal_cap),
             Blocks {
                 g_blocks: &self.g_blocks,
                 gram: &self.gram,
             },
         );
+        self.charge(it, PRIMAL_WORK);
         iterations += it;
         if self.primal_certified(outcome, w) {
             self.y.copy_from_slice(&self.primal.y);
@@ -681,7 +913,7 @@ impl Realtime {
             self.have_prev = true;
             return (Status::Solved, iterations, Certificate::DualGap);
         }
-        if outcome == PrimalOutcome::Capped && it < self.primal_iterations && wd_first_free {
+        if outcome == PrimalOutcome::Capped && it < primal_cap && wd_first_free {
             // The primal method crawled (its stall rule: an optimum resting on lambda that the
             // trigger above missed): the wrench dual from its point, before the other fallbacks
             // (measured on the bench, three runs each way, interleaved: p99.9 18.6-18.9 ->
@@ -718,11 +950,12 @@ impl Realtime {
         self.y_try.copy_from_slice(&self.primal.y);
         p.project_all(&mut self.y_try);
         self.interior.start(p, w, &self.y_try);
+        let interior_cap = self.affordable(self.interior_iterations, INTERIOR_WORK);
         let (_, b_it) = self.interior.solve(
             &self.problem,
             w,
             Limits {
-                max_it: self.interior_iterations,
+                max_it: interior_cap,
                 tol_abs: self.tol_abs,
                 tol_rel: self.interior_tolerance_loose,
             },
@@ -731,6 +964,7 @@ impl Realtime {
                 gram: &self.gram,
             },
         );
+        self.charge(b_it, INTERIOR_WORK);
         iterations += b_it;
         // Polish: the interior point's iterate and multipliers put the active set in its
         // quadratic region.
@@ -747,7 +981,7 @@ impl Realtime {
             &self.problem,
             w,
             Limits {
-                max_it: self.interior_iterations - b_it,
+                max_it: self.affordable(self.interior_iterations - b_it, INTERIOR_WORK),
                 tol_abs: self.tol_abs,
                 tol_rel: self.interior_tolerance,
             },
@@ -756,6 +990,7 @@ impl Realtime {
                 gram: &self.gram,
             },
         );
+        self.charge(b_it2, INTERIOR_WORK);
         iterations += b_it2;
         self.have_prev = false;
         self.certify(w);
@@ -791,15 +1026,17 @@ impl Realtime {
         // KKT conditions to the primal's standard (reduced gradient at the rounding level),
         // and the primal's bound (M2) then certifies the point returned.
         self.primal.y.copy_from_slice(&self.y);
+        let polish_cap = self.affordable(PRIMAL_POLISH, PRIMAL_WORK);
         let (outcome, it) = self.primal.solve(
             &self.problem,
             w,
-            self.limits(PRIMAL_POLISH),
+            self.limits(polish_cap),
             Blocks {
                 g_blocks: &self.g_blocks,
                 gram: &self.gram,
             },
         );
+        self.charge(it, PRIMAL_WORK);
         iterations += it;
         let mut certificate = Certificate::ObjectiveBound;
         let f_dual = self.problem.objective_solver(&self.y, w);
@@ -827,7 +1064,11 @@ impl Realtime {
     /// the sets: a rounding move); a certified point becomes the next call's warm start.
     /// Returns whether it certified and its steps.
     fn wrench_dual_from_primal(&mut self, w: &Vec6) -> (bool, u32) {
-        let limits = self.limits(WRENCH_DUAL_ITERATIONS);
+        let cap = self.affordable(WRENCH_DUAL_ITERATIONS, WRENCH_DUAL_WORK);
+        if cap == 0 {
+            return (false, 0);
+        }
+        let limits = self.limits(cap);
         let (ok, it) = wrench_dual::solve(
             &self.problem,
             &self.g_blocks,
@@ -837,6 +1078,7 @@ impl Realtime {
             &mut self.y,
             &mut self.y_try,
         );
+        self.charge(it, WRENCH_DUAL_WORK);
         self.problem.project_all(&mut self.y);
         if ok {
             self.y_prev.copy_from_slice(&self.y);
@@ -953,6 +1195,9 @@ impl Allocator for Realtime {
             line_search_max: settings.line_search_max,
             tol_rel: settings.gap_tolerance_rel,
             tol_abs: settings.gap_tolerance_abs,
+            work_budget: WORK_MIN.max((WORK_PER_GROUP * n as u32).saturating_sub(WORK_LESS)),
+            work_left: 0,
+            work_used: 0,
         };
         s.refresh();
         Ok(s)
@@ -966,6 +1211,7 @@ impl Allocator for Realtime {
         if self.revision != self.problem.revision {
             self.refresh();
         }
+        self.work_used = 0;
         let active = match self.problem.begin(wrench, out, &mut self.y) {
             Ok(active) => active,
             Err(info) => return info,
@@ -977,6 +1223,7 @@ impl Allocator for Realtime {
             return info;
         }
         let (status, iterations, certificate) = self.solve_active(wrench);
+        self.work_used = self.work_budget().saturating_sub(self.work_left);
         if status == Status::Numerical || !self.y.iter().all(|v| v.is_finite()) {
             self.have_prev = false;
             self.problem.unconstrained(wrench, &mut self.y);
@@ -1029,6 +1276,55 @@ mod tests {
             }
         }
         all
+    }
+
+    /// The work budget bounds every call: with a budget of 150 units on random wrenches far
+    /// outside the attainable set (five geometries, with and without the rate limit), no call
+    /// takes more steps than 150 units afford at the lightest step weight (8), every output
+    /// stays feasible, the budget binds on some calls ([`Status::MaxIterations`]), and the
+    /// calls it lets finish agree with the full budget's optimum.
+    #[test]
+    fn the_work_budget_bounds_every_call() {
+        const BUDGET: u32 = 150;
+        let mut sym = uniform(0xb0d9e7_u64);
+        for (name, v, dt, mut full) in allocators() {
+            let mut small = full.clone();
+            small.work_budget = BUDGET;
+            let (mut out, mut out_full) = (small.new_output(), full.new_output());
+            let (mut bound, mut most) = (0, 0);
+            for k in 0..300 {
+                let w = wrench(&v, [40.0, 150.0][k % 2], &mut sym);
+                let tilts = small.problem().tilts_rad().to_vec();
+                full.reset(&tilts).unwrap();
+                let info = small.allocate(&w, &mut out);
+                let info_full = full.allocate(&w, &mut out_full);
+                most = most.max(info_full.iterations);
+                // Each step weighs at least 8 units; a primal run may start with a unit left.
+                assert!(
+                    8 * info.iterations <= BUDGET + 2 * PRIMAL_WORK.run,
+                    "{name} dt {dt} call {k}: {} steps",
+                    info.iterations
+                );
+                assert!(small.work_used() <= BUDGET);
+                assert!(small.problem().constraint_violation(&out.group_forces_n) <= 1e-9);
+                match info.status {
+                    Status::MaxIterations => bound += 1,
+                    Status::Solved | Status::Saturated => {
+                        let f = small.problem().objective(&out.group_forces_n, &w);
+                        let f_full = full.problem().objective(&out_full.group_forces_n, &w);
+                        assert!(
+                            (f - f_full).abs() <= 1e-9 * f_full.abs() + 1e-18,
+                            "{name} dt {dt} call {k}: {f} vs {f_full}"
+                        );
+                    }
+                    s => panic!("{name} dt {dt} call {k}: {s:?}"),
+                }
+            }
+            // Some calls need more than the small budget, and it stopped them.
+            if 8 * most > BUDGET + 2 * PRIMAL_WORK.run {
+                assert!(bound > 0, "{name} dt {dt}: the budget never bound");
+            }
+        }
     }
 
     /// The interior-point fallback alone, cold-started from the clipped pseudo-inverse (a worse

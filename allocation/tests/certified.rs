@@ -35,6 +35,8 @@ fn check(v: &Vehicle, calls: usize, min_active: usize) {
             .available()
             .then(|| Strategy::Clarabel.build(v, &settings).unwrap());
         let cap = rt.iteration_cap();
+        let budget = rt.work_budget();
+        let mut most_work = 0;
         let mut out = rt.new_output();
         let mut active = 0;
         for k in 0..calls {
@@ -75,7 +77,16 @@ fn check(v: &Vehicle, calls: usize, min_active: usize) {
             );
             assert!(rt.problem().constraint_violation(&out.group_forces_n) <= 1e-9);
             active += usize::from(info.active);
+            most_work = most_work.max(rt.work_used());
         }
+        // The work budget is a bound, not a limit these calls reach: the hardest keeps a
+        // quarter of it in reserve (measured, the most units per vehicle without / with the
+        // rate limit: the paper's 303 / 396 of 720, the fixed-tilt hexarotor 61 / 51, the
+        // quadrotor 107 / 51 of 720, the eight-group vehicle 315 / 406 of 1020).
+        assert!(
+            4 * most_work <= 3 * budget,
+            "dt {dt}: a call used {most_work} of the {budget} work units"
+        );
         // The sequence exercises the solver, not only the fast path.
         assert!(active > min_active, "dt {dt}: only {active} active calls");
     }

@@ -142,4 +142,43 @@ fn bench_json_has_the_contract_fields() {
     }
     let rt = rows.iter().find(|r| r["name"] == "realtime").unwrap();
     assert!(rt["worst_objective_gap"].as_f64().unwrap() <= 1e-6);
+    // The bound on one call: the smaller of the caps' and the work budget's, from each phase's
+    // measured cost.
+    let num = |f: &str| rt[f].as_f64().unwrap_or_else(|| panic!("{f} in {rt}"));
+    let (bound, caps, budget) = (
+        num("worst_case_bound_us"),
+        num("caps_bound_us"),
+        num("budget_bound_us"),
+    );
+    assert!(
+        bound > 0.0 && bound.is_finite() && bound == caps.min(budget),
+        "{rt}"
+    );
+    assert_eq!(rt["work_budget"].as_u64(), Some(720), "{rt}");
+    let phases = rt["phases"].as_array().expect("phases");
+    let names: Vec<&str> = phases.iter().map(|p| p["name"].as_str().unwrap()).collect();
+    assert_eq!(
+        names,
+        [
+            "start",
+            "wrench_dual",
+            "primal",
+            "dual_active_set",
+            "interior_point"
+        ]
+    );
+    for p in phases {
+        for f in [
+            "cap",
+            "weight",
+            "runs",
+            "us_per_run",
+            "us_per_step",
+            "mean_steps",
+        ] {
+            assert!(p[f].as_f64().is_some_and(|x| x >= 0.0), "{f} in {p}");
+        }
+    }
+    let pinv = rows.iter().find(|r| r["name"] == "pinv").unwrap();
+    assert!(pinv["worst_case_bound_us"].is_null(), "{pinv}");
 }

@@ -9,7 +9,7 @@ use std::process::ExitCode;
 use std::time::Instant;
 
 use anyhow::{Context, Result};
-use omav_allocation::{Allocator, AllocatorSettings, Status, Strategy};
+use omav_allocation::{Allocator, AllocatorSettings, Phase, Realtime, Status, Strategy};
 use omav_model::Vehicle;
 use omav_sim::bench_sequences::{Sequence, sequences};
 use serde::Serialize;
@@ -56,6 +56,199 @@ pub struct Row {
     worst_case_us: f64,
     /// The iterations of that replayed call.
     worst_case_iterations: u32,
+    /// `realtime` only (else null): the bound on one call's time, us: the smaller of
+    /// `caps_bound_us` and `budget_bound_us`.
+    worst_case_bound_us: Option<f64>,
+    /// `realtime` only: the start's time plus, per phase, its runs' fixed cost and its cap
+    /// times its measured cost per step (see `phases`).
+    caps_bound_us: Option<f64>,
+    /// `realtime` only: the start's time, every phase's runs' fixed cost, and the work budget
+    /// times the largest measured cost of a work unit (a phase's cost per step over its
+    /// weight).
+    budget_bound_us: Option<f64>,
+    /// `realtime` only: one call's work budget, units (`Realtime::work_budget`).
+    work_budget: Option<u32>,
+    /// `realtime` only (else empty): each phase run alone at its full cap, with its cap and
+    /// its cost per step.
+    phases: Vec<PhaseCost>,
+}
+
+/// One phase of `realtime` run alone (`Realtime::run_phase`): its cap and cost per step.
+#[derive(Debug, Serialize)]
+pub struct PhaseCost {
+    name: &'static str,
+    /// Steps one call can take at most (`Realtime::phase_cap`).
+    cap: u32,
+    /// Work units a step is charged (`Realtime::work_weights`).
+    weight: u32,
+    /// Runs one call can make (each pays `us_per_run`).
+    runs: u32,
+    /// The fixed cost of a run, us (fitted with `us_per_step`: `t = us_per_run + steps
+    /// us_per_step`; for `start`, its time per call).
+    us_per_run: f64,
+    /// Time per step, us: from the phase's time less the start's on each call where it took
+    /// steps (of the saturated wrenches without and with the tilt-rate limit, the setting
+    /// with the larger cost at the cap, where the phase took steps on enough calls).
+    us_per_step: f64,
+    /// Steps per call, on average over the saturated wrenches (of the setting kept).
+    mean_steps: f64,
+}
+
+/// Saturated wrenches per phase measurement, its rounds, the calls that warm up, the share of
+/// the slowest calls dropped (the scheduler's), and the calls with steps a cost needs.
+const PHASE_CALLS: usize = 2_000;
+const PHASE_ROUNDS: usize = 3;
+const PHASE_WARM_UP: usize = 200;
+const PHASE_TRIM: f64 = 0.01;
+const PHASE_MIN_SAMPLES: usize = 100;
+
+/// Each phase of `realtime` alone on the saturated wrenches (the last sequence), without and
+/// with the tilt-rate limit: per call, the phase's time less the start's on the same wrench,
+/// over its steps (the calls where it took steps; the slowest 1% dropped); the larger of the
+/// two settings' costs, and the bound from the caps.
+fn phase_costs(v: &Vehicle, seqs: &[Sequence]) -> Result<(Bounds, Vec<PhaseCost>)> {
+    let wrenches = &seqs.last().context("no sequences")?.wrenches;
+    let calls = wrenches.len().min(PHASE_CALLS);
+    let mut costs: Vec<PhaseCost> = Vec::new();
+    for dt in [0.0, v.control_period_s()] {
+        let settings = AllocatorSettings {
+            dt_s: dt,
+            ..AllocatorSettings::default()
+        };
+        let mut rts = Phase::ALL
+            .iter()
+            .map(|_| Realtime::new(v, &settings))
+            .collect::<Result<Vec<_>, _>>()?;
+        let mut out = rts[0].new_output();
+        for (rt, phase) in rts.iter_mut().zip(Phase::ALL) {
+            for w in wrenches.iter().take(PHASE_WARM_UP) {
+                rt.run_phase(phase, w, &mut out).context("phase run")?;
+            }
+        }
+        // Per phase: (time less the start's, us; steps) of each call with steps.
+        let mut samples: Vec<Vec<(f64, u32)>> = vec![Vec::new(); Phase::ALL.len()];
+        let mut start_us = Vec::with_capacity(calls * PHASE_ROUNDS);
+        for _ in 0..PHASE_ROUNDS {
+            for w in &wrenches[..calls] {
+                let mut t_start = 0.0;
+                for (k, (rt, phase)) in rts.iter_mut().zip(Phase::ALL).enumerate() {
+                    let t0 = Instant::now();
+                    let steps = rt.run_phase(phase, w, &mut out).context("phase run")?;
+                    let t = t0.elapsed().as_secs_f64() * 1e6;
+                    if phase == Phase::Start {
+                        t_start = t;
+                        start_us.push(t);
+                    } else if steps > 0 || phase == Phase::Primal {
+                        // A primal run without a step still checks its certificate: its fixed
+                        // cost, which the fit separates from the steps'.
+                        samples[k].push((t - t_start, steps));
+                    }
+                }
+            }
+        }
+        for (k, phase) in Phase::ALL.into_iter().enumerate() {
+            let (fit, mean_steps, valid) = if phase == Phase::Start {
+                start_us.sort_by(f64::total_cmp);
+                let keep = trimmed(start_us.len());
+                let t: f64 = start_us[..keep].iter().sum();
+                ((t / keep.max(1) as f64, 0.0), 0.0, true)
+            } else {
+                let s = &mut samples[k];
+                s.sort_by(|a, b| {
+                    (a.0 / f64::from(a.1.max(1))).total_cmp(&(b.0 / f64::from(b.1.max(1))))
+                });
+                let keep = trimmed(s.len());
+                let all: u32 = s.iter().map(|x| x.1).sum();
+                (
+                    fit_run_cost(&s[..keep]),
+                    f64::from(all) / (calls * PHASE_ROUNDS) as f64,
+                    s.len() >= PHASE_MIN_SAMPLES,
+                )
+            };
+            let row = PhaseCost {
+                name: phase.name(),
+                cap: rts[k].phase_cap(phase),
+                weight: Realtime::work_weights(phase).1,
+                runs: phase_runs(phase),
+                us_per_run: fit.0,
+                us_per_step: fit.1,
+                mean_steps,
+            };
+            let cost =
+                |c: &PhaseCost| f64::from(c.runs) * c.us_per_run + f64::from(c.cap) * c.us_per_step;
+            match costs.get_mut(k) {
+                None => costs.push(row),
+                Some(c) if valid && cost(&row) > cost(c) => *c = row,
+                Some(_) => {}
+            }
+        }
+    }
+    let caps = costs
+        .iter()
+        .map(|c| f64::from(c.runs) * c.us_per_run + f64::from(c.cap) * c.us_per_step)
+        .sum();
+    let fixed: f64 = costs.iter().map(|c| f64::from(c.runs) * c.us_per_run).sum();
+    let unit = costs
+        .iter()
+        .filter(|c| c.weight > 0)
+        .map(|c| c.us_per_step / f64::from(c.weight))
+        .fold(0.0, f64::max);
+    let budget = Realtime::new(v, &AllocatorSettings::default())?.work_budget();
+    let bounds = Bounds {
+        caps,
+        budget: fixed + f64::from(budget) * unit,
+        work_budget: budget,
+    };
+    Ok((bounds, costs))
+}
+
+/// `realtime`'s bounds on one call's time, us, and its work budget, units.
+struct Bounds {
+    caps: f64,
+    budget: f64,
+    work_budget: u32,
+}
+
+/// How many times a phase can run in one call: the start once, the wrench dual once, the
+/// primal method and its polish, the dual active set's fallback and polish, the interior
+/// point's loose and tight runs.
+fn phase_runs(phase: Phase) -> u32 {
+    match phase {
+        Phase::Start | Phase::WrenchDual => 1,
+        Phase::Primal | Phase::DualActiveSet | Phase::InteriorPoint => 2,
+    }
+}
+
+/// The cost of a run, `t = a + b steps` (us), fitted in least squares to the calls' (time,
+/// steps); where the steps hardly vary (a spread under one step), `a = 0` and `b` the mean
+/// time per step, which overstates nothing: a fixed cost spread over the steps.
+fn fit_run_cost(samples: &[(f64, u32)]) -> (f64, f64) {
+    let n = samples.len().max(1) as f64;
+    let ms = samples.iter().map(|x| f64::from(x.1)).sum::<f64>() / n;
+    let mt = samples.iter().map(|x| x.0).sum::<f64>() / n;
+    let sss = samples
+        .iter()
+        .map(|x| (f64::from(x.1) - ms).powi(2))
+        .sum::<f64>()
+        / n;
+    let sst = samples
+        .iter()
+        .map(|x| (f64::from(x.1) - ms) * (x.0 - mt))
+        .sum::<f64>()
+        / n;
+    if sss >= 1.0 {
+        let b = sst / sss;
+        let a = mt - b * ms;
+        if a >= 0.0 && b > 0.0 {
+            return (a, b);
+        }
+    }
+    (0.0, mt.max(0.0) / ms.max(1.0))
+}
+
+/// How many of `n` sorted samples are kept once the slowest `PHASE_TRIM` are dropped.
+fn trimmed(n: usize) -> usize {
+    n - (n as f64 * PHASE_TRIM) as usize
 }
 
 /// Calls with the most iterations kept for the worst-case replay, and the reruns of each.
@@ -156,6 +349,12 @@ pub fn bench_strategy(
         }
     }
     let (worst_case_us, worst_case_iterations) = replay(v, strategy, &hardest)?;
+    let (bounds, phases) = if strategy == Strategy::Realtime {
+        let (b, p) = phase_costs(v, seqs)?;
+        (Some(b), p)
+    } else {
+        (None, Vec::new())
+    };
     times.sort_by(f64::total_cmp);
     active_times.sort_by(f64::total_cmp);
     Ok(Row {
@@ -174,6 +373,11 @@ pub fn bench_strategy(
         max_constraint_violation_n: worst_violation,
         worst_case_us,
         worst_case_iterations,
+        worst_case_bound_us: bounds.as_ref().map(|b| b.caps.min(b.budget)),
+        caps_bound_us: bounds.as_ref().map(|b| b.caps),
+        budget_bound_us: bounds.as_ref().map(|b| b.budget),
+        work_budget: bounds.as_ref().map(|b| b.work_budget),
+        phases,
     })
 }
 
@@ -274,6 +478,41 @@ fn table(rows: &[Row]) -> String {
             r.worst_case_us,
             r.worst_case_iterations
         );
+    }
+    for r in rows {
+        let (Some(bound), Some(caps), Some(budget), Some(units)) = (
+            r.worst_case_bound_us,
+            r.caps_bound_us,
+            r.budget_bound_us,
+            r.work_budget,
+        ) else {
+            continue;
+        };
+        let _ = writeln!(
+            s,
+            "\n{}: worst-case bound {bound:.1} us: from the caps {caps:.1} us, from the work \
+             budget ({units} units) {budget:.1} us (each phase alone on the saturated wrenches)",
+            r.name
+        );
+        let _ = writeln!(
+            s,
+            "{:<16} {:>5} {:>6} {:>5} {:>11} {:>12} {:>10} {:>9}",
+            "phase", "cap", "weight", "runs", "us_per_run", "us_per_step", "mean_steps", "cap_us"
+        );
+        for c in &r.phases {
+            let _ = writeln!(
+                s,
+                "{:<16} {:>5} {:>6} {:>5} {:>11.3} {:>12.3} {:>10.2} {:>9.2}",
+                c.name,
+                c.cap,
+                c.weight,
+                c.runs,
+                c.us_per_run,
+                c.us_per_step,
+                c.mean_steps,
+                f64::from(c.runs) * c.us_per_run + f64::from(c.cap) * c.us_per_step
+            );
+        }
     }
     s
 }
