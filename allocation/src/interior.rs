@@ -411,7 +411,7 @@ impl Interior {
             self.residuals(p, &wr);
             let (comp, m) = self.complementarity(p);
             let tol = tol_abs + tol_rel * f.abs();
-            if comp <= 0.5 * tol && self.gap_bound(p, g_blocks) <= tol {
+            if comp <= 0.5 * tol && self.gap_bound(p, g_blocks, tol) <= tol {
                 return (true, it);
             }
             if it >= cap || m == 0 {
@@ -737,9 +737,24 @@ impl Interior {
 
     /// The certificate's bound on `F(y) - F*` (see the module docs). Needs `g` at the
     /// iterate.
-    fn gap_bound(&self, p: &ReferenceProblem, g_blocks: &[Mat6]) -> f64 {
+    fn gap_bound(&self, p: &ReferenceProblem, g_blocks: &[Mat6], enough: f64) -> f64 {
+        // The complementarity part first, so the form's early return knows its share.
         let mut comp = 0.0;
-        let half = half_inverse_form(p, g_blocks, p.group_count(), |i| {
+        for i in 0..p.group_count() {
+            let s = p.set(i);
+            if s.kind == SetKind::Zero {
+                continue;
+            }
+            let yi = [self.y[2 * i], self.y[2 * i + 1]];
+            let zi = self.z[i];
+            let mu = (zi[0] / s.r).max(0.0);
+            comp += 0.5 * mu * (s.r * s.r - dot2(yi, yi));
+            let (a, k) = self.lin[i];
+            for e in 0..k {
+                comp += zi[3 + e].max(0.0) * dot2(a[e], yi);
+            }
+        }
+        let half = half_inverse_form(p, g_blocks, p.group_count(), enough - comp, |i| {
             let s = p.set(i);
             let yi = [self.y[2 * i], self.y[2 * i + 1]];
             let zi = self.z[i];
@@ -750,13 +765,10 @@ impl Interior {
                 v[0] += mu * yi[0];
                 v[1] += mu * yi[1];
                 l += mu;
-                comp += 0.5 * mu * (s.r * s.r - dot2(yi, yi));
                 let (a, k) = self.lin[i];
                 for e in 0..k {
-                    let ze = zi[3 + e].max(0.0);
-                    v[0] -= ze * a[e][0];
-                    v[1] -= ze * a[e][1];
-                    comp += ze * dot2(a[e], yi);
+                    v[0] -= zi[3 + e].max(0.0) * a[e][0];
+                    v[1] -= zi[3 + e].max(0.0) * a[e][1];
                 }
             }
             (v, l)

@@ -187,15 +187,22 @@ fn max_abs(xs: &[f64]) -> f64 {
 /// `1/2 v^T Q^-1 v` for `Q = A^T W A + diag(Lambda_i I)` (the form (M3) of both the primal
 /// method's and the interior point's certificates), with `(v_i, Lambda_i)` per group from
 /// `each(i)`, `Lambda_i > 0`: by Woodbury, `sum_i |v_i|^2 / Lambda_i - |L^-1 sum_i A_i v_i /
-/// Lambda_i|^2` with `L L^T = W^-1 + sum_i A_i A_i^T / Lambda_i`. If that 6 x 6 factor fails,
-/// the first sum alone, still a bound (`Q >= diag(Lambda)`).
+/// Lambda_i|^2` with `L L^T = W^-1 + sum_i A_i A_i^T / Lambda_i`. The first sum alone is a
+/// bound too (`Q >= diag(Lambda)`): it is returned when its half is at most `enough` (the
+/// certificate holds without the 6 x 6 factor: at a Newton step's point `v` is rounding
+/// noise) or when that factor fails.
 #[inline]
 pub(crate) fn half_inverse_form(
     p: &ReferenceProblem,
     g_blocks: &[Mat6],
     n: usize,
+    enough: f64,
     mut each: impl FnMut(usize) -> ([f64; 2], f64),
 ) -> f64 {
+    // Up to this many groups the inverses are kept and `S` assembled only when needed.
+    const LAZY: usize = 16;
+    let lazy = n <= LAZY;
+    let mut invs = [0.0; LAZY];
     let mut s = Mat6::zero();
     for k in 0..6 {
         s.m[k][k] = p.w_inv[k];
@@ -207,12 +214,24 @@ pub(crate) fn half_inverse_form(
         // One division per group: the products by its inverse cost a few ulps of the
         // bound's terms, far below the certificate's tolerance.
         let inv = 1.0 / l;
-        s.add_scaled(&g_blocks[i], inv);
+        if lazy {
+            invs[i] = inv;
+        } else {
+            s.add_scaled(&g_blocks[i], inv);
+        }
         first += dot(v, v) * inv;
         let (c0, c1) = (&p.cols[2 * i], &p.cols[2 * i + 1]);
         let u = [v[0] * inv, v[1] * inv];
         for k in 0..6 {
             av[k] += c0[k] * u[0] + c1[k] * u[1];
+        }
+    }
+    if 0.5 * first <= enough {
+        return 0.5 * first;
+    }
+    if lazy {
+        for i in 0..n {
+            s.add_scaled(&g_blocks[i], invs[i]);
         }
     }
     let Some(chol) = s.cholesky() else {
@@ -736,7 +755,7 @@ impl Primal {
             let reduced = max_abs(&self.rhs[..k]);
             let kkt_tight = reduced <= KKT_REL * scale;
             ratio = reduced / scale.max(1e-300);
-            if kkt_tight && after_step && self.gap_bound_n::<NG>(p, g_blocks) <= tol {
+            if kkt_tight && after_step && self.gap_bound_n::<NG>(p, g_blocks, tol) <= tol {
                 return (PrimalOutcome::Certified, iterations);
             }
             after_step = false;
@@ -1167,18 +1186,31 @@ impl Primal {
     /// up to the rounding of the active constraints, which is added. `Q^-1` by Woodbury:
     /// `v^T Q^-1 v = sum_i |v_i|^2 / Lambda_i - |L^-1 sum_i A_i v_i / Lambda_i|^2` with
     /// `S = W^-1 + sum_i A_i A_i^T / Lambda_i = L L^T`. Clobbers `dy`.
-    pub(crate) fn gap_bound(&mut self, p: &ReferenceProblem, g_blocks: &[Mat6]) -> f64 {
+    /// The factor is skipped when the bound without it is at most `enough` already.
+    pub(crate) fn gap_bound(
+        &mut self,
+        p: &ReferenceProblem,
+        g_blocks: &[Mat6],
+        enough: f64,
+    ) -> f64 {
         if p.group_count() == 6 {
-            self.gap_bound_n::<6>(p, g_blocks)
+            self.gap_bound_n::<6>(p, g_blocks, enough)
         } else {
-            self.gap_bound_n::<0>(p, g_blocks)
+            self.gap_bound_n::<0>(p, g_blocks, enough)
         }
     }
 
-    fn gap_bound_n<const NG: usize>(&mut self, p: &ReferenceProblem, g_blocks: &[Mat6]) -> f64 {
+    fn gap_bound_n<const NG: usize>(
+        &mut self,
+        p: &ReferenceProblem,
+        g_blocks: &[Mat6],
+        enough: f64,
+    ) -> f64 {
         let rounding = self.lagrangian_gradient::<NG>(p);
         let (dy, mu) = (&self.dy, &self.cert_mu);
-        let half = half_inverse_form(p, g_blocks, groups::<NG>(p), |i| (dy[i], p.lambda + mu[i]));
+        let half = half_inverse_form(p, g_blocks, groups::<NG>(p), enough - rounding, |i| {
+            (dy[i], p.lambda + mu[i])
+        });
         half + rounding
     }
 
@@ -1369,5 +1401,64 @@ impl Primal {
         };
         self.y[2 * i] = s[0];
         self.y[2 * i + 1] = s[1];
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::AllocatorSettings;
+    use crate::linalg::{cholesky_in_place, cholesky_solve_in_place};
+    use crate::test_support::{uniform, vehicles};
+
+    /// `half_inverse_form` against the dense `1/2 v^T Q^-1 v`: by Woodbury when the bound
+    /// without the factor is not enough, and the bound without it (never below the dense
+    /// value) when it is, on five geometries with random `v` and `Lambda` over six decades.
+    #[test]
+    fn the_inverse_form_is_the_dense_one_or_a_bound_above_it() {
+        let mut sym = uniform(0x1f0_u64);
+        for (name, v) in vehicles() {
+            let p = ReferenceProblem::new(&v, &AllocatorSettings::default()).unwrap();
+            let n = p.group_count();
+            let m = 2 * n;
+            let g_blocks: Vec<Mat6> = (0..n)
+                .map(|i| {
+                    let mut g = Mat6::zero();
+                    g.add_outer(&p.cols[2 * i], 1.0);
+                    g.add_outer(&p.cols[2 * i + 1], 1.0);
+                    g
+                })
+                .collect();
+            for _ in 0..20 {
+                let vs: Vec<[f64; 2]> = (0..n).map(|_| [10.0 * sym(), 10.0 * sym()]).collect();
+                let ls: Vec<f64> = (0..n).map(|_| 10f64.powf(3.0 * sym() - 3.0)).collect();
+                // Q = A^T W A + diag(Lambda_i I), dense, and 1/2 v^T Q^-1 v.
+                let mut q = vec![0.0; m * m];
+                for r in 0..m {
+                    for c in 0..m {
+                        q[r * m + c] = (0..6).map(|k| p.cols[r][k] * p.w[k] * p.cols[c][k]).sum();
+                    }
+                    q[r * m + r] += ls[r / 2];
+                }
+                assert!(cholesky_in_place(&mut q, m), "{name}");
+                let flat: Vec<f64> = vs.iter().flatten().copied().collect();
+                let mut x = flat.clone();
+                cholesky_solve_in_place(&q, m, &mut x);
+                let dense = 0.5 * flat.iter().zip(&x).map(|(a, b)| a * b).sum::<f64>();
+                let each = |i: usize| (vs[i], ls[i]);
+                let woodbury = half_inverse_form(&p, &g_blocks, n, f64::NEG_INFINITY, each);
+                assert!(
+                    (woodbury - dense).abs() <= 1e-8 * dense,
+                    "{name}: {woodbury} vs {dense}"
+                );
+                let first: f64 = (0..n).map(|i| 0.5 * dot(vs[i], vs[i]) / ls[i]).sum();
+                let cheap = half_inverse_form(&p, &g_blocks, n, f64::INFINITY, each);
+                assert!(
+                    (cheap - first).abs() <= 1e-14 * first,
+                    "{name}: {cheap} vs {first}"
+                );
+                assert!(cheap >= dense * (1.0 - 1e-12), "{name}: {cheap} < {dense}");
+            }
+        }
     }
 }

@@ -1094,8 +1094,8 @@ impl Realtime {
             PrimalOutcome::Certified => true,
             PrimalOutcome::Optimal => {
                 let f = self.problem.objective_solver(&self.primal.y, w);
-                let gap = self.primal.gap_bound(&self.problem, &self.g_blocks);
-                gap <= self.tol_abs + self.tol_rel * f.abs()
+                let tol = self.tol_abs + self.tol_rel * f.abs();
+                self.primal.gap_bound(&self.problem, &self.g_blocks, tol) <= tol
             }
             PrimalOutcome::Capped | PrimalOutcome::Numerical => false,
         }

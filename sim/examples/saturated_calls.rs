@@ -10,14 +10,16 @@
 //! The argument is the number of calls (default 40,000, the bench's; with 0 only the
 //! sequences are built, whose instructions to subtract). It prints the calls' time
 //! percentiles (noisy: use the bench for timing) and their total iterations (deterministic:
-//! a change in the solver's path shows).
+//! a change in the solver's path shows). A second argument, a phase's name (`start`,
+//! `wrench_dual`, `primal`, `dual_active_set`, `interior_point`), runs that phase alone
+//! instead (`Realtime::run_phase`), to profile it.
 
 // A command-line program: its report goes to stdout.
 #![allow(clippy::print_stdout)]
 
 use std::time::Instant;
 
-use omav_allocation::{Allocator, AllocatorSettings, Realtime};
+use omav_allocation::{Allocator, AllocatorSettings, Phase, Realtime};
 use omav_model::Vehicle;
 use omav_sim::bench_sequences::sequences;
 
@@ -25,6 +27,15 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let calls: usize = match std::env::args().nth(1) {
         Some(a) => a.parse()?,
         None => 40_000,
+    };
+    let phase = match std::env::args().nth(2) {
+        Some(name) => Some(
+            Phase::ALL
+                .into_iter()
+                .find(|p| p.name() == name)
+                .ok_or_else(|| format!("unknown phase {name:?}"))?,
+        ),
+        None => None,
     };
     let v = Vehicle::bodie2019();
     // The bench's sequences at its length, so the saturated one is the same calls.
@@ -39,9 +50,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut iterations = 0u64;
     for w in saturated.wrenches.iter().take(calls) {
         let t0 = Instant::now();
-        let info = rt.allocate(w, &mut out);
+        let steps = match phase {
+            Some(p) => rt.run_phase(p, w, &mut out).ok_or("a rejected wrench")?,
+            None => rt.allocate(w, &mut out).iterations,
+        };
         times.push(t0.elapsed().as_secs_f64() * 1e6);
-        iterations += u64::from(info.iterations);
+        iterations += u64::from(steps);
     }
     if times.is_empty() {
         println!("0 calls (the sequences' setup alone)");
