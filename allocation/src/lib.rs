@@ -101,8 +101,9 @@
 //! W^-1 + sum_i A_i A_i^T / Lambda_i` (Woodbury: one 6 x 6 Cholesky, whatever the number of
 //! groups). The first sum of (M3) alone bounds it too (`Q >= diag(Lambda_i I)`), and at a
 //! Newton step's point, where `v` is rounding noise, it often meets the tolerance already:
-//! then the factor is skipped (39% of the certificates on the bench's saturated calls; 4% of their
-//! instructions, the same path). The call is `Solved`/`Saturated` with [`Certificate::DualGap`] when (M2) is below
+//! then the factor is skipped (39% of the certificates on the bench's saturated calls; 4% of
+//! their instructions, the same path). The call is `Solved`/`Saturated` with
+//! [`Certificate::DualGap`] when (M2) is below
 //! `gap_tolerance_abs + gap_tolerance_rel F` (defaults 1e-24 and 1e-13: the rounding floor of
 //! (M2) is about 1e-14 F). The tests check the KKT conditions independently with
 //! [`ReferenceProblem::kkt_residual`] (relative residual <= 1e-6).
