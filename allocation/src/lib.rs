@@ -408,6 +408,11 @@ pub struct AllocatorSettings {
     pub gap_tolerance_abs: f64,
     /// `osqp`: sides of the polygon inscribed in each group's disc.
     pub polygon_sides: u32,
+    /// `realtime`: one call's work budget, in work units (a tenth of a primal step's mean
+    /// cost, see [`Realtime::work_budget`]); 0 (the default) for `max(720, 150 n - 180)` with
+    /// `n` groups (about 42 us on the paper's vehicle). A smaller budget bounds a call's time
+    /// tighter and returns [`Status::MaxIterations`] more often.
+    pub work_budget: u32,
 }
 
 impl Default for AllocatorSettings {
@@ -422,6 +427,7 @@ impl Default for AllocatorSettings {
             gap_tolerance_rel: 1e-13,
             gap_tolerance_abs: 1e-24,
             polygon_sides: 16,
+            work_budget: 0,
         }
     }
 }

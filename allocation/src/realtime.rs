@@ -410,8 +410,9 @@ impl Realtime {
         Some(steps)
     }
 
-    /// One call's work budget, in work units (see [`Realtime::work_weights`]): `max(720, 150
-    /// n - 180)` for `n` groups, 72 primal steps' worth for up to six. A call's phases run
+    /// One call's work budget, in work units (see [`Realtime::work_weights`]):
+    /// [`AllocatorSettings::work_budget`], by default `max(720, 150 n - 180)` for `n` groups,
+    /// 72 primal steps' worth for up to six. A call's phases run
     /// only the steps the budget left affords, so the budget bounds one call's work whatever
     /// the data, below [`Realtime::iteration_cap`]'s bound where the caps would exceed it.
     #[must_use]
@@ -1195,7 +1196,10 @@ impl Allocator for Realtime {
             line_search_max: settings.line_search_max,
             tol_rel: settings.gap_tolerance_rel,
             tol_abs: settings.gap_tolerance_abs,
-            work_budget: WORK_MIN.max((WORK_PER_GROUP * n as u32).saturating_sub(WORK_LESS)),
+            work_budget: match settings.work_budget {
+                0 => WORK_MIN.max((WORK_PER_GROUP * n as u32).saturating_sub(WORK_LESS)),
+                units => units,
+            },
             work_left: 0,
             work_used: 0,
         };
@@ -1288,8 +1292,13 @@ mod tests {
         const BUDGET: u32 = 150;
         let mut sym = uniform(0xb0d9e7_u64);
         for (name, v, dt, mut full) in allocators() {
-            let mut small = full.clone();
-            small.work_budget = BUDGET;
+            let settings = AllocatorSettings {
+                dt_s: dt,
+                work_budget: BUDGET,
+                ..AllocatorSettings::default()
+            };
+            let mut small = Realtime::new(&v, &settings).unwrap();
+            assert_eq!(small.work_budget(), BUDGET);
             let (mut out, mut out_full) = (small.new_output(), full.new_output());
             let (mut bound, mut most) = (0, 0);
             for k in 0..300 {
