@@ -328,7 +328,8 @@ impl Realtime {
 
     /// Runs one phase alone on `wrench` at its full cap and writes the output of its point
     /// (for benchmarks: timing these calls over many wrenches, less [`Phase::Start`]'s time,
-    /// over the steps gives each phase's cost per step). Returns the steps taken, 0 on the
+    /// over the steps gives each phase's cost per step). Returns the steps taken (for the dual
+    /// active set, its Newton steps and mode rounds: each is charged a step), 0 on the
     /// fast path (the unconstrained optimum is feasible: no phase runs), `None` for a
     /// non-finite wrench or an output of the wrong size (the output is untouched).
     ///
@@ -388,7 +389,9 @@ impl Realtime {
                     self.mode[i] = sanitize(self.problem.set(i), Mode::Free);
                     self.mu[i] = 0.0;
                 }
-                let (_, steps) = self.active_set(w, self.max_iterations);
+                // Its mode rounds too: each is charged a step's weight.
+                let (_, steps, rounds) = self.active_set(w, self.max_iterations);
+                let steps = steps + rounds;
                 self.y.copy_from_slice(&self.y_proj);
                 self.problem.project_all(&mut self.y);
                 steps
@@ -813,8 +816,8 @@ impl Realtime {
     }
 
     /// Active set on the modes around the Newton solves, from the current modes and `mu`.
-    /// Returns (certified, Newton steps).
-    fn active_set(&mut self, w: &Vec6, max_newton: u32) -> (bool, u32) {
+    /// Returns (certified, Newton steps, mode rounds).
+    fn active_set(&mut self, w: &Vec6, max_newton: u32) -> (bool, u32, u32) {
         let rounds = MODE_ROUNDS_PER_GROUP * self.problem.group_count() as u32 + 2;
         // Each mode round's evaluation and each Newton step is a unit of the phase's work.
         let work = self.affordable(u32::MAX, DUAL_WORK);
@@ -841,7 +844,7 @@ impl Realtime {
             }
         }
         self.charge(round + iterations, DUAL_WORK);
-        (certified, iterations)
+        (certified, iterations, round)
     }
 
     /// How many steps of a phase the work left affords, at most `cap` (0: the phase does not
@@ -940,7 +943,7 @@ impl Realtime {
             self.mode[i] = sanitize(self.problem.set(i), mode);
             self.mu[i] = if mu.is_finite() { mu.max(0.0) } else { 0.0 };
         }
-        let (ok, it) = self.active_set(w, self.max_iterations);
+        let (ok, it, _) = self.active_set(w, self.max_iterations);
         iterations += it;
         if ok {
             return self.done(w, iterations);
@@ -970,7 +973,7 @@ impl Realtime {
         // Polish: the interior point's iterate and multipliers put the active set in its
         // quadratic region.
         self.interior_start();
-        let (ok, pol_it) = self.active_set(w, self.polish_iterations);
+        let (ok, pol_it, _) = self.active_set(w, self.polish_iterations);
         iterations += pol_it;
         if ok {
             return self.done(w, iterations);
