@@ -40,7 +40,7 @@
 use crate::linalg::{
     Mat6, Vec6, cholesky_in_place, cholesky_padded, cholesky_padded_solve, cholesky_solve_in_place,
 };
-use crate::primal::{Blocks, Limits, half_inverse_form};
+use crate::primal::{Blocks, Limits, groups, half_inverse_form};
 use crate::problem::{GroupSet, ReferenceProblem, SetKind};
 use alloc::vec;
 use alloc::vec::Vec;
@@ -398,18 +398,34 @@ impl Interior {
         limits: Limits,
         blocks: Blocks<'_>,
     ) -> (bool, u32) {
+        // Six groups at a compiled count: fixed loop bounds, no bounds checks in the
+        // per-group loops (as the primal method's).
+        if p.group_count() == 6 {
+            self.solve_n::<6>(p, w, limits, blocks)
+        } else {
+            self.solve_n::<0>(p, w, limits, blocks)
+        }
+    }
+
+    fn solve_n<const NG: usize>(
+        &mut self,
+        p: &ReferenceProblem,
+        w: &Vec6,
+        limits: Limits,
+        blocks: Blocks<'_>,
+    ) -> (bool, u32) {
         let Limits {
             max_it: cap,
             tol_abs,
             tol_rel,
         } = limits;
         let Blocks { g_blocks, gram } = blocks;
-        let n = p.group_count();
+        let n = groups::<NG>(p);
         let mut it = 0;
         loop {
             let (f, wr) = p.objective_and_residual(&self.y, w);
-            self.residuals(p, &wr);
-            let (comp, m) = self.complementarity(p);
+            self.residuals::<NG>(p, &wr);
+            let (comp, m) = self.complementarity::<NG>(p);
             let tol = tol_abs + tol_rel * f.abs();
             if comp <= 0.5 * tol && self.gap_bound(p, g_blocks, tol) <= tol {
                 return (true, it);
@@ -419,72 +435,84 @@ impl Interior {
             }
             it += 1;
             let mu = comp / m as f64;
-            if !self.factor(p, gram) {
+            if !self.factor::<NG>(p, gram) {
                 return (false, it);
             }
             // Affine step: d_s = -l o l, so l <> d_s = -l.
-            self.combined_rhs(p, 0.0, false);
+            self.combined_rhs::<NG>(p, 0.0, false);
             self.solve_newton(p, false);
-            let alpha_aff = self.multiplier_step(p);
-            let mu_aff = self.trial_complementarity(p, alpha_aff) / m as f64;
+            let alpha_aff = self.multiplier_step::<NG>(p);
+            let mu_aff = self.trial_complementarity::<NG>(p, alpha_aff) / m as f64;
             let ratio = (mu_aff / mu).clamp(0.0, 1.0);
             let sigma_mu = ratio * ratio * ratio * mu;
-            self.corrections(p);
+            self.corrections::<NG>(p);
             // Combined step: centring and Mehrotra's second-order correction.
-            self.combined_rhs(p, sigma_mu, true);
+            self.combined_rhs::<NG>(p, sigma_mu, true);
             self.solve_newton(p, true);
-            let alpha = STEP_FRACTION * self.multiplier_step(p);
+            let alpha = STEP_FRACTION * self.multiplier_step::<NG>(p);
             if !(alpha.is_finite() && alpha > 0.0) {
                 return (false, it);
             }
-            for j in 0..2 * n {
-                self.y[j] += alpha * self.dy[j];
+            for (y, d) in self.y[..2 * n].iter_mut().zip(&self.dy[..2 * n]) {
+                *y += alpha * d;
             }
-            for i in 0..n {
+            for (z, d) in self.z[..n].iter_mut().zip(&self.dz[..n]) {
                 for j in 0..5 {
-                    self.z[i][j] += alpha * self.dz[i][j];
+                    z[j] += alpha * d[j];
                 }
             }
         }
     }
 
     /// The gradient of `F` and the dual residual at the iterate.
-    fn residuals(&mut self, p: &ReferenceProblem, wr: &Vec6) {
-        for i in 0..p.group_count() {
-            let (c0, c1) = (&p.cols[2 * i], &p.cols[2 * i + 1]);
-            let mut g = [p.lambda * self.y[2 * i], p.lambda * self.y[2 * i + 1]];
+    fn residuals<const NG: usize>(&mut self, p: &ReferenceProblem, wr: &Vec6) {
+        let n = groups::<NG>(p);
+        // Slices of exact length: no bounds checks in the loop.
+        let (cols, y, z, lin) = (
+            &p.cols[..2 * n],
+            &self.y[..2 * n],
+            &self.z[..n],
+            &self.lin[..n],
+        );
+        let (gv, rdv) = (&mut self.g[..2 * n], &mut self.rd[..2 * n]);
+        for i in 0..n {
+            let (c0, c1) = (&cols[2 * i], &cols[2 * i + 1]);
+            let mut g = [p.lambda * y[2 * i], p.lambda * y[2 * i + 1]];
             for k in 0..6 {
                 g[0] += c0[k] * wr[k];
                 g[1] += c1[k] * wr[k];
             }
-            self.g[2 * i] = g[0];
-            self.g[2 * i + 1] = g[1];
+            gv[2 * i] = g[0];
+            gv[2 * i + 1] = g[1];
             // G^T z: the cone's rows of G are (0, -I), an edge's -a^T.
-            let zi = self.z[i];
+            let zi = z[i];
             let mut rd = [g[0] - zi[1], g[1] - zi[2]];
-            let (a, k) = self.lin[i];
-            for e in 0..k {
+            let (a, k) = lin[i];
+            for e in 0..k.min(2) {
                 rd[0] -= zi[3 + e] * a[e][0];
                 rd[1] -= zi[3 + e] * a[e][1];
             }
-            self.rd[2 * i] = rd[0];
-            self.rd[2 * i + 1] = rd[1];
+            rdv[2 * i] = rd[0];
+            rdv[2 * i + 1] = rd[1];
         }
     }
 
     /// `s^T z` at the iterate and the number of cones.
-    fn complementarity(&self, p: &ReferenceProblem) -> (f64, usize) {
+    fn complementarity<const NG: usize>(&self, p: &ReferenceProblem) -> (f64, usize) {
+        let n = groups::<NG>(p);
+        let (sets, y, z, lin) = (&p.sets[..n], &self.y[..2 * n], &self.z[..n], &self.lin[..n]);
         let mut comp = 0.0;
         let mut m = 0;
-        for i in 0..p.group_count() {
-            let s = p.set(i);
+        for i in 0..n {
+            let s = &sets[i];
             if s.kind == SetKind::Zero {
                 continue;
             }
-            let yi = [self.y[2 * i], self.y[2 * i + 1]];
-            let zi = self.z[i];
+            let yi = [y[2 * i], y[2 * i + 1]];
+            let zi = z[i];
             comp += s.r * zi[0] + yi[0] * zi[1] + yi[1] * zi[2];
-            let (a, k) = self.lin[i];
+            let (a, k) = lin[i];
+            let k = k.min(2);
             for e in 0..k {
                 comp += zi[3 + e] * dot2(a[e], yi);
             }
@@ -499,8 +527,8 @@ impl Interior {
     /// and a Woodbury form of the solve (6 x 6, cheaper) loses the digits the dual residual
     /// needs (measured: Newton residuals of 1e-5 to 1e5 relative on rate-limited calls). False
     /// when a point left its cone's interior (rounding at the boundary) or the factor fails.
-    fn factor(&mut self, p: &ReferenceProblem, gram: &[[f64; 4]]) -> bool {
-        let n = p.group_count();
+    fn factor<const NG: usize>(&mut self, p: &ReferenceProblem, gram: &[[f64; 4]]) -> bool {
+        let n = groups::<NG>(p);
         let m = 2 * n;
         for i in 0..n {
             let s = p.set(i);
@@ -573,16 +601,26 @@ impl Interior {
     /// `l <> d_s` per cone into `dz` (a scratch until [`Self::multiplier_step`]): `-l` for the
     /// affine step; with `combined`, `d_s = -l o l + sigma_mu e - corr`. Then the
     /// right-hand side `-r_d - G^T W^-1 (l <> d_s)` into `b`.
-    fn combined_rhs(&mut self, p: &ReferenceProblem, sigma_mu: f64, combined: bool) {
-        for i in 0..p.group_count() {
-            let s = p.set(i);
-            let mut b = [-self.rd[2 * i], -self.rd[2 * i + 1]];
+    fn combined_rhs<const NG: usize>(
+        &mut self,
+        p: &ReferenceProblem,
+        sigma_mu: f64,
+        combined: bool,
+    ) {
+        let n = groups::<NG>(p);
+        // Slices of exact length: no bounds checks in the loop.
+        let (sets, scaling, lin) = (&p.sets[..n], &self.scaling[..n], &self.lin[..n]);
+        let (rd, corr) = (&self.rd[..2 * n], &self.corr[..n]);
+        let (dz, bv) = (&mut self.dz[..n], &mut self.b[..2 * n]);
+        for i in 0..n {
+            let s = &sets[i];
+            let mut b = [-rd[2 * i], -rd[2 * i + 1]];
             if s.kind != SetKind::Zero {
-                let g = self.scaling[i];
+                let g = &scaling[i];
                 let l = g.cone.l;
+                let c = corr[i];
                 let u = if combined {
                     let ll = jordan(l, l);
-                    let c = self.corr[i];
                     jordan_solve(l, [-ll[0] + sigma_mu - c[0], -ll[1] - c[1], -ll[2] - c[2]])
                 } else {
                     [-l[0], -l[1], -l[2]]
@@ -591,12 +629,13 @@ impl Interior {
                 // -G^T x for the cone: (x1, x2).
                 b[0] += wu[1];
                 b[1] += wu[2];
-                self.dz[i][..3].copy_from_slice(&u);
-                let (a, k) = self.lin[i];
-                for e in 0..k {
+                let dzi = &mut dz[i];
+                dzi[..3].copy_from_slice(&u);
+                let (a, k) = lin[i];
+                for e in 0..k.min(2) {
                     let le = g.l_lin[e];
                     let ue = if combined {
-                        (-le * le + sigma_mu - self.corr[i][3 + e]) / le
+                        (-le * le + sigma_mu - c[3 + e]) / le
                     } else {
                         -le
                     };
@@ -604,11 +643,11 @@ impl Interior {
                     let x = ue / g.w_lin[e];
                     b[0] += a[e][0] * x;
                     b[1] += a[e][1] * x;
-                    self.dz[i][3 + e] = ue;
+                    dzi[3 + e] = ue;
                 }
             }
-            self.b[2 * i] = b[0];
-            self.b[2 * i + 1] = b[1];
+            bv[2 * i] = b[0];
+            bv[2 * i + 1] = b[1];
         }
     }
 
@@ -656,32 +695,38 @@ impl Interior {
     /// From `dy` and `l <> d_s` (in `dz`): the multiplier step `dz = W^-2 G dy + W^-1 (l <>
     /// d_s)` into `dz`, and the largest step length (at most 1) keeping `s` and `z` in their
     /// cones.
-    fn multiplier_step(&mut self, p: &ReferenceProblem) -> f64 {
+    fn multiplier_step<const NG: usize>(&mut self, p: &ReferenceProblem) -> f64 {
+        let n = groups::<NG>(p);
+        // Slices of exact length: no bounds checks in the loop.
+        let (sets, scaling, lin) = (&p.sets[..n], &self.scaling[..n], &self.lin[..n]);
+        let (y, dy, z) = (&self.y[..2 * n], &self.dy[..2 * n], &self.z[..n]);
+        let dz = &mut self.dz[..n];
         let mut alpha = 1.0_f64;
-        for i in 0..p.group_count() {
-            let s = p.set(i);
+        for i in 0..n {
+            let s = &sets[i];
             if s.kind == SetKind::Zero {
-                self.dz[i] = [0.0; 5];
+                dz[i] = [0.0; 5];
                 continue;
             }
-            let g = self.scaling[i];
-            let yi = [self.y[2 * i], self.y[2 * i + 1]];
-            let di = [self.dy[2 * i], self.dy[2 * i + 1]];
-            let zi = self.z[i];
+            let g = &scaling[i];
+            let yi = [y[2 * i], y[2 * i + 1]];
+            let di = [dy[2 * i], dy[2 * i + 1]];
+            let zi = z[i];
+            let dzi = &mut dz[i];
             // W dz = W^-1 G dy + u, so dz = W^-1 (W^-1 G dy + u); G dy = (0, -dy) for the cone.
-            let u = [self.dz[i][0], self.dz[i][1], self.dz[i][2]];
+            let u = [dzi[0], dzi[1], dzi[2]];
             let t = g.cone.apply_inv([0.0, -di[0], -di[1]]);
             let dzc = g.cone.apply_inv([t[0] + u[0], t[1] + u[1], t[2] + u[2]]);
-            self.dz[i][..3].copy_from_slice(&dzc);
+            dzi[..3].copy_from_slice(&dzc);
             alpha = lower(alpha, cone_step([s.r, yi[0], yi[1]], [0.0, di[0], di[1]]));
             alpha = lower(alpha, cone_step([zi[0], zi[1], zi[2]], dzc));
-            let (a, k) = self.lin[i];
-            for e in 0..k {
+            let (a, k) = lin[i];
+            for e in 0..k.min(2) {
                 let we = g.w_lin[e];
                 // G dy = -a . dy; dz = (G dy / W + u) / W.
                 let gd = -dot2(a[e], di);
-                let dze = (gd / we + self.dz[i][3 + e]) / we;
-                self.dz[i][3 + e] = dze;
+                let dze = (gd / we + dzi[3 + e]) / we;
+                dzi[3 + e] = dze;
                 alpha = lower(alpha, linear_step(dot2(a[e], yi), -gd));
                 alpha = lower(alpha, linear_step(zi[3 + e], dze));
             }
@@ -690,23 +735,26 @@ impl Interior {
     }
 
     /// `s(y + alpha dy)^T (z + alpha dz)`.
-    fn trial_complementarity(&self, p: &ReferenceProblem, alpha: f64) -> f64 {
+    fn trial_complementarity<const NG: usize>(&self, p: &ReferenceProblem, alpha: f64) -> f64 {
+        let n = groups::<NG>(p);
+        let (sets, y, dy) = (&p.sets[..n], &self.y[..2 * n], &self.dy[..2 * n]);
+        let (z, dzs, lin) = (&self.z[..n], &self.dz[..n], &self.lin[..n]);
         let mut comp = 0.0;
-        for i in 0..p.group_count() {
-            let s = p.set(i);
+        for i in 0..n {
+            let s = &sets[i];
             if s.kind == SetKind::Zero {
                 continue;
             }
             let yi = [
-                self.y[2 * i] + alpha * self.dy[2 * i],
-                self.y[2 * i + 1] + alpha * self.dy[2 * i + 1],
+                y[2 * i] + alpha * dy[2 * i],
+                y[2 * i + 1] + alpha * dy[2 * i + 1],
             ];
-            let zi = self.z[i];
-            let dz = self.dz[i];
+            let zi = z[i];
+            let dz = dzs[i];
             let zt = |j: usize| zi[j] + alpha * dz[j];
             comp += s.r * zt(0) + yi[0] * zt(1) + yi[1] * zt(2);
-            let (a, k) = self.lin[i];
-            for e in 0..k {
+            let (a, k) = lin[i];
+            for e in 0..k.min(2) {
                 comp += dot2(a[e], yi) * zt(3 + e);
             }
         }
@@ -714,23 +762,25 @@ impl Interior {
     }
 
     /// The affine step's scaled products `(W^-1 ds_a) o (W dz_a)` into `corr` (`ds = -G dy`).
-    fn corrections(&mut self, p: &ReferenceProblem) {
-        for i in 0..p.group_count() {
-            let s = p.set(i);
-            if s.kind == SetKind::Zero {
+    fn corrections<const NG: usize>(&mut self, p: &ReferenceProblem) {
+        let n = groups::<NG>(p);
+        let (sets, scaling, lin) = (&p.sets[..n], &self.scaling[..n], &self.lin[..n]);
+        let (dy, dzs, corr) = (&self.dy[..2 * n], &self.dz[..n], &mut self.corr[..n]);
+        for i in 0..n {
+            if sets[i].kind == SetKind::Zero {
                 continue;
             }
-            let g = self.scaling[i];
-            let di = [self.dy[2 * i], self.dy[2 * i + 1]];
-            let dz = self.dz[i];
+            let g = &scaling[i];
+            let di = [dy[2 * i], dy[2 * i + 1]];
+            let dz = dzs[i];
             let a_s = g.cone.apply_inv([0.0, di[0], di[1]]);
             let a_z = g.cone.apply([dz[0], dz[1], dz[2]]);
             let c = jordan(a_s, a_z);
-            self.corr[i][..3].copy_from_slice(&c);
-            let (a, k) = self.lin[i];
-            for e in 0..k {
+            corr[i][..3].copy_from_slice(&c);
+            let (a, k) = lin[i];
+            for e in 0..k.min(2) {
                 let we = g.w_lin[e];
-                self.corr[i][3 + e] = (dot2(a[e], di) / we) * (we * dz[3 + e]);
+                corr[i][3 + e] = (dot2(a[e], di) / we) * (we * dz[3 + e]);
             }
         }
     }

@@ -143,7 +143,7 @@ fn dot(a: [f64; 2], b: [f64; 2]) -> f64 {
 
 /// The group count: `NG` when compiled for it, else the problem's.
 #[inline(always)]
-fn groups<const NG: usize>(p: &ReferenceProblem) -> usize {
+pub(crate) fn groups<const NG: usize>(p: &ReferenceProblem) -> usize {
     if NG > 0 { NG } else { p.group_count() }
 }
 
