@@ -210,7 +210,7 @@
 //! case is bounded but not small: the hardest call found takes 39 steps in about 22 us
 //! (`worst_case_us` of `omav bench`), and the bound (B1) is about 42 us, twice that: the
 //! budget must cover a call that runs every fallback, and the interior point's iterations
-//! (about 14k instructions each, 1.4 us) are the costliest. On the eight-group vehicle
+//! (about 11k instructions each, 1.3-1.4 us) are the costliest. On the eight-group vehicle
 //! (16 x 16 interior-point systems) the bound is about 120 us.
 //!
 //! ## Tilts, idle speed, priorities, faults
