@@ -1409,7 +1409,7 @@ mod tests {
     use super::*;
     use crate::AllocatorSettings;
     use crate::linalg::{cholesky_in_place, cholesky_solve_in_place};
-    use crate::test_support::{uniform, vehicles};
+    use crate::test_support::{g_blocks, uniform, vehicles};
 
     /// `half_inverse_form` against the dense `1/2 v^T Q^-1 v`: by Woodbury when the bound
     /// without the factor is not enough, and the bound without it (never below the dense
@@ -1421,14 +1421,7 @@ mod tests {
             let p = ReferenceProblem::new(&v, &AllocatorSettings::default()).unwrap();
             let n = p.group_count();
             let m = 2 * n;
-            let g_blocks: Vec<Mat6> = (0..n)
-                .map(|i| {
-                    let mut g = Mat6::zero();
-                    g.add_outer(&p.cols[2 * i], 1.0);
-                    g.add_outer(&p.cols[2 * i + 1], 1.0);
-                    g
-                })
-                .collect();
+            let g_blocks = g_blocks(&p);
             for _ in 0..20 {
                 let vs: Vec<[f64; 2]> = (0..n).map(|_| [10.0 * sym(), 10.0 * sym()]).collect();
                 let ls: Vec<f64> = (0..n).map(|_| 10f64.powf(3.0 * sym() - 3.0)).collect();

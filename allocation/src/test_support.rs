@@ -1,5 +1,7 @@
 //! Shared setup of the unit tests: the test vehicles and seeded random wrenches.
 
+use crate::linalg::Mat6;
+use crate::problem::ReferenceProblem;
 use omav_model::Vehicle;
 
 /// A seeded generator of numbers uniform in `[-1, 1]` (a linear congruential generator).
@@ -65,4 +67,16 @@ pub(crate) fn vehicles() -> [(&'static str, Vehicle); 5] {
         ),
         ("ten_tilt_rotor", ten_groups()),
     ]
+}
+
+/// `A_i A_i^T` per group (the certificates' Woodbury blocks), as `Realtime` keeps them.
+pub(crate) fn g_blocks(p: &ReferenceProblem) -> Vec<Mat6> {
+    (0..p.group_count())
+        .map(|i| {
+            let mut g = Mat6::zero();
+            g.add_outer(&p.cols[2 * i], 1.0);
+            g.add_outer(&p.cols[2 * i + 1], 1.0);
+            g
+        })
+        .collect()
 }

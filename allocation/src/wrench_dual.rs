@@ -248,7 +248,7 @@ fn kkt_tight(p: &ReferenceProblem, w: &Vec6, y: &[f64], grad: &Vec6) -> bool {
 mod tests {
     use super::*;
     use crate::AllocatorSettings;
-    use crate::test_support::{uniform, vehicles, wrench};
+    use crate::test_support::{g_blocks, uniform, vehicles, wrench};
 
     /// (D3) at arbitrary `n`, on five geometries with and without the rate limit (discs,
     /// wedges, rays): `F(y(n)) + Phi(n)`, the difference of the primal and dual values, is
@@ -266,14 +266,7 @@ mod tests {
                 let mut p = ReferenceProblem::new(&v, &settings).unwrap();
                 let out = p.new_output();
                 let mut y = alloc::vec![0.0; 2 * p.group_count()];
-                let g_blocks: alloc::vec::Vec<Mat6> = (0..p.group_count())
-                    .map(|i| {
-                        let mut g = Mat6::zero();
-                        g.add_outer(&p.cols[2 * i], 1.0);
-                        g.add_outer(&p.cols[2 * i + 1], 1.0);
-                        g
-                    })
-                    .collect();
+                let g_blocks = g_blocks(&p);
                 for k in 0..200 {
                     let s = [10.0, 60.0, 150.0][k % 3];
                     let w = wrench(&v, s, &mut sym);
