@@ -847,8 +847,8 @@ impl Realtime {
         (certified, iterations, round)
     }
 
-    /// How many steps of a phase the work left affords, at most `cap` (0: the phase does not
-    /// run, its run's weight included).
+    /// How many steps of a phase the work left affords once its run's fixed weight is paid,
+    /// at most `cap`; 0 when not even that fits.
     fn affordable(&self, cap: u32, weight: Weight) -> u32 {
         match self.work_left.checked_sub(weight.run) {
             Some(left) => (left / weight.step).min(cap),

@@ -104,12 +104,14 @@ const PHASE_MIN_SAMPLES: usize = 100;
 
 /// Each phase of `realtime` alone on the saturated wrenches (the last sequence), without and
 /// with the tilt-rate limit: per call, the phase's time less the start's on the same wrench,
-/// over its steps (the calls where it took steps; the slowest 1% dropped); the larger of the
-/// two settings' costs, and the bound from the caps.
+/// over its steps (the calls where it took steps; the slowest 1% dropped); per phase the
+/// setting with the larger cost at the cap among those with enough samples; and the bounds
+/// from the caps and from the work budget.
 fn phase_costs(v: &Vehicle, seqs: &[Sequence]) -> Result<(Bounds, Vec<PhaseCost>)> {
     let wrenches = &seqs.last().context("no sequences")?.wrenches;
     let calls = wrenches.len().min(PHASE_CALLS);
-    let mut costs: Vec<PhaseCost> = Vec::new();
+    // Per phase: the kept row and whether it had enough samples.
+    let mut costs: Vec<(PhaseCost, bool)> = Vec::new();
     for dt in [0.0, v.control_period_s()] {
         let settings = AllocatorSettings {
             dt_s: dt,
@@ -177,12 +179,16 @@ fn phase_costs(v: &Vehicle, seqs: &[Sequence]) -> Result<(Bounds, Vec<PhaseCost>
             let cost =
                 |c: &PhaseCost| f64::from(c.runs) * c.us_per_run + f64::from(c.cap) * c.us_per_step;
             match costs.get_mut(k) {
-                None => costs.push(row),
-                Some(c) if valid && cost(&row) > cost(c) => *c = row,
+                None => costs.push((row, valid)),
+                Some((c, c_valid)) if valid && (!*c_valid || cost(&row) > cost(c)) => {
+                    *c = row;
+                    *c_valid = true;
+                }
                 Some(_) => {}
             }
         }
     }
+    let costs: Vec<PhaseCost> = costs.into_iter().map(|(c, _)| c).collect();
     let caps = costs
         .iter()
         .map(|c| f64::from(c.runs) * c.us_per_run + f64::from(c.cap) * c.us_per_step)
