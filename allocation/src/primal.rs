@@ -362,13 +362,16 @@ impl Block2 {
     }
 }
 
-/// One group's step of block coordinate descent, given its gradient `g`: the group's
+/// One group's move of block coordinate descent, given its gradient `g`: the group's
 /// unconstrained minimizer of `F` with the others fixed, `y_i - M_i^-1 g`, projected onto its
-/// set. `F` is quadratic in `y_i`, so the step's change of `F` is exactly `g . d + d^T M_i d /
-/// 2`; the projection is Euclidean and `M_i` is not a multiple of `I`, so a projected point can
-/// be worse, and then the group stays (the sweeps never increase `F`). Returns the change `d`.
+/// set, as the change `d`, with the change of `F` it makes. `F` is quadratic in `y_i`, so that
+/// change is exactly `g . d + d^T M_i d / 2`; the projection is Euclidean and `M_i` is not a
+/// multiple of `I`, so a projected point can be worse, and then the caller keeps the group
+/// where it is (the sweeps never increase `F`). The caller tests the change with a branch,
+/// not a select: a select put the test on the sweep's chain of dependent steps (measured: the
+/// start's p50 1.01-1.12 us with it, 0.84-0.95 us without, same path).
 #[inline]
-fn block_step(set: &GroupSet, b: &Block2, y: [f64; 2], g: [f64; 2]) -> [f64; 2] {
+fn block_move(set: &GroupSet, b: &Block2, y: [f64; 2], g: [f64; 2]) -> ([f64; 2], f64) {
     let m = &b.inv;
     let v = [
         y[0] - (m[0] * g[0] + m[1] * g[1]),
@@ -386,7 +389,7 @@ fn block_step(set: &GroupSet, b: &Block2, y: [f64; 2], g: [f64; 2]) -> [f64; 2] 
     let m = &b.m;
     let change =
         dot(g, d) + 0.5 * (m[0] * d[0] * d[0] + 2.0 * m[1] * d[0] * d[1] + m[2] * d[1] * d[1]);
-    if change < 0.0 { d } else { [0.0, 0.0] }
+    (d, change)
 }
 
 /// `[c0 . v, c1 . v]` from interleaved columns.
@@ -432,7 +435,7 @@ impl Primal {
     }
 
     /// Block coordinate descent from `self.y` (feasible, stays feasible): up to `sweeps`
-    /// passes over the groups, each group's [`block_step`] against the others' current forces;
+    /// passes over the groups, each group's [`block_move`] against the others' current forces;
     /// stops after a pass that moved no group by more than `SWEEP_STOP` of its radius.
     pub(crate) fn sweep(&mut self, p: &ReferenceProblem, w: &Vec6, sweeps: u32) {
         if p.group_count() == 6 && self.y.len() == 12 {
@@ -447,7 +450,10 @@ impl Primal {
                 let h = columns_dot2(&self.cols2[i], &wr);
                 let g = [h[0] + p.lambda * yi[0], h[1] + p.lambda * yi[1]];
                 let set = p.set(i);
-                let d = block_step(set, &self.block[i], yi, g);
+                let (d, change) = block_move(set, &self.block[i], yi, g);
+                if !(change < 0.0) {
+                    continue;
+                }
                 moved = moved.max(dot(d, d) / (set.r * set.r).max(1e-300));
                 for (r, c) in wr.iter_mut().zip(&self.wcols2[i]) {
                     *r += c[0] * d[0] + c[1] * d[1];
@@ -480,7 +486,11 @@ impl Primal {
             for i in 0..6 {
                 let set = &p.sets[i];
                 let yi = [y[2 * i], y[2 * i + 1]];
-                let d = block_step(set, &self.block[i], yi, [g[2 * i], g[2 * i + 1]]);
+                let gi = [g[2 * i], g[2 * i + 1]];
+                let (d, change) = block_move(set, &self.block[i], yi, gi);
+                if !(change < 0.0) {
+                    continue;
+                }
                 moved = moved.max(dot(d, d) / (set.r * set.r).max(1e-300));
                 y[2 * i] = yi[0] + d[0];
                 y[2 * i + 1] = yi[1] + d[1];
