@@ -201,7 +201,8 @@
 //! stall rule sends the rest to the fallbacks, which are slower per step (on the test
 //! vehicles about 1% of random calls on the eight-group one with the rate limit, a few in ten
 //! thousand on the paper's vehicle). Cold starts on independent random wrenches far outside
-//! the attainable set take four sweeps (about 0.1 us each: a chain of dependent steps) and
+//! the attainable set take four sweeps (a chain of dependent steps; with the pseudo-inverse and
+//! the output, the start is 0.85-0.96 us) and
 //! about 3.4 Newton steps at about 0.3 us each, plus the certificate: above the 1.5 us target
 //! at p50. The wrench dual is not the main method because far outside the attainable set a
 //! free group's piece of (D1) is a sliver (`|q_i| <= lambda r_i`); a variant with the free
