@@ -178,9 +178,10 @@
 //! T_call <= T_start + sum_p r_p a_p + B max_p (c_p / weight_p)                            (B1)
 //! ```
 //!
-//! whatever the data: `omav bench` measures every term (each phase alone, [`Realtime::run_phase`]):
-//! 42 us on the paper's vehicle. The budget is 1.25 times the hardest call measured there
-//! (573 units of `omav bench`'s 120,000 calls, 431 of the certified tests'); a call that would
+//! whatever the data: `omav bench` measures every term (each phase alone,
+//! [`Realtime::run_phase`]): 41-44 us on the paper's vehicle in quiet runs. The budget leaves
+//! a margin of 1.3 over the hardest call measured there (546 units of `omav bench`'s 120,000
+//! calls, 396 of the certified tests', which assert a quarter in reserve); a call that would
 //! need more returns its best feasible point as `MaxIterations` (none in the bench or the
 //! tests; `the_work_budget_bounds_every_call` shows that a small budget binds and stays
 //! feasible).

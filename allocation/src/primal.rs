@@ -369,7 +369,8 @@ impl Block2 {
 /// multiple of `I`, so a projected point can be worse, and then the caller keeps the group
 /// where it is (the sweeps never increase `F`). The caller tests the change with a branch,
 /// not a select: a select put the test on the sweep's chain of dependent steps (measured: the
-/// start's p50 1.01-1.12 us with it, 0.84-0.95 us without, same path).
+/// start's p50 1.05-1.11 us with it, 0.85-0.96 us without, interleaved runs of
+/// `saturated_calls 40000 start` pinned to one core, same path).
 #[inline]
 fn block_move(set: &GroupSet, b: &Block2, y: [f64; 2], g: [f64; 2]) -> ([f64; 2], f64) {
     let m = &b.inv;

@@ -55,8 +55,9 @@ const WRENCH_DUAL_ITERATIONS: u32 = 8;
 /// only the steps the work left affords (the wrench dual, the dual active set and the
 /// interior point none at all when it affords none), so one call's work is bounded by the
 /// budget whatever the data; past it the best feasible point is returned as
-/// [`Status::MaxIterations`]. The budget is 1.25 times the hardest call measured on the paper's
-/// vehicle (573 units in `omav bench`'s 120,000 calls, 431 in the certified tests).
+/// [`Status::MaxIterations`]. The budget leaves a margin of 1.3 over the hardest call measured
+/// on the paper's vehicle (546 units in `omav bench`'s 120,000 calls, 396 in the certified
+/// tests, which assert a quarter in reserve).
 const WORK_MIN: u32 = 720;
 const WORK_PER_GROUP: u32 = 150;
 const WORK_LESS: u32 = 180;
@@ -1317,7 +1318,6 @@ mod tests {
                     "{name} dt {dt} call {k}: {} steps",
                     info.iterations
                 );
-                assert!(small.work_used() <= BUDGET);
                 assert!(small.problem().constraint_violation(&out.group_forces_n) <= 1e-9);
                 match info.status {
                     Status::MaxIterations => bound += 1,

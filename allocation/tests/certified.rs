@@ -6,7 +6,9 @@
 mod common;
 
 use common::{Lcg, random_wrench, vehicle};
-use omav_allocation::{Allocator, AllocatorSettings, Certificate, Realtime, Status, Strategy};
+use omav_allocation::{
+    Allocator, AllocatorSettings, Certificate, Phase, Realtime, Status, Strategy,
+};
 use omav_model::Vehicle;
 
 #[test]
@@ -98,6 +100,9 @@ fn the_cap_is_the_documented_sum() {
     // (its loose and tight runs share the cap), a dual polish of 10 and a primal polish of 4.
     let rt = Realtime::new(&Vehicle::bodie2019(), &AllocatorSettings::default()).unwrap();
     assert_eq!(rt.iteration_cap(), 8 + 4 * 6 + 8 + 10 + 30 + 10 + 4);
+    // The phases' caps (what `omav bench` multiplies by each phase's cost) are its parts.
+    let phases: u32 = Phase::ALL.iter().map(|&p| rt.phase_cap(p)).sum();
+    assert_eq!(phases, rt.iteration_cap());
 }
 
 /// The primal method itself certifies nearly every call, with and without the rate limit,
