@@ -169,9 +169,9 @@
 //! all of them at once. So one call also has a work budget ([`Realtime::work_budget`]: 720
 //! units for up to six groups, `150 n - 180` above), in units of a tenth of a primal step.
 //! Every run and step of a phase is charged its weight ([`Realtime::work_weights`], its
-//! mean cost relative to a primal step: 8 a wrench-dual step and 32 its start, 10 a primal
-//! step, 15 a dual active-set step or mode round, 25 an interior-point iteration), and a
-//! phase takes only the steps the work left affords. With `c_p` phase `p`'s measured cost
+//! cost relative to a primal step, rounded up over two machine kinds: 11 a wrench-dual step
+//! and 32 its start, 10 a primal step, 17 a dual active-set step or mode round, 30 an
+//! interior-point iteration), and a phase takes only the steps the work left affords. With `c_p` phase `p`'s measured cost
 //! per step and `a_p` its fixed cost per run (`r_p` runs),
 //!
 //! ```text
@@ -179,9 +179,13 @@
 //! ```
 //!
 //! whatever the data: `omav bench` measures every term (each phase alone,
-//! [`Realtime::run_phase`]): 41-44 us on the paper's vehicle in quiet runs. The budget leaves
-//! a margin of 1.3 over the hardest call measured there (546 units of `omav bench`'s 120,000
-//! calls, 396 of the certified tests', which assert a quarter in reserve); a call that would
+//! [`Realtime::run_phase`]): 46-51 us on the paper's vehicle in quiet runs on an AMD EPYC
+//! VM (the weights of session 6, calibrated on another machine kind, read 58-64 us there:
+//! its wrench-dual and interior-point steps cost more per unit than its primal steps, and
+//! (B1) takes the largest). The budget leaves a margin of 1.16 over the hardest call
+//! measured there (622 units of `omav bench`'s 120,000 calls, reported as
+//! `max_work_used`; 462 of the certified tests', which assert a quarter in reserve); a call
+//! that would
 //! need more returns its best feasible point as `MaxIterations` (none in the bench or the
 //! tests; `the_work_budget_bounds_every_call` shows that a small budget binds and stays
 //! feasible).

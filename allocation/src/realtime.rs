@@ -47,17 +47,19 @@ const WRENCH_DUAL_TRIGGER: f64 = 1e4;
 const WRENCH_DUAL_ITERATIONS: u32 = 8;
 /// The work budget of one call, `max(WORK_MIN, WORK_PER_GROUP n - WORK_LESS)` units for `n`
 /// groups (a unit is a tenth of a primal step: 72 primal steps' worth for up to six groups).
-/// Each phase's run and each of its steps is charged at its weight: its mean cost relative to
-/// a primal step, measured by `omav bench`'s phase table on the paper's vehicle (a primal step
-/// 0.38-0.57 us, without and with the rate limit; the wrench dual's start 1.6-1.9 us and step
-/// 0.40-0.44 us; a dual active-set step 0.81-0.83 us; an interior-point iteration 1.36-1.38
-/// us). A phase takes
+/// Each phase's run and each of its steps is charged at its weight: its cost relative to a
+/// primal step, measured by `omav bench`'s phase table on the paper's vehicle and rounded up
+/// over two machine kinds (relative to a primal step: a wrench-dual step 1.0-1.0 and
+/// 1.08-1.12 on an AMD EPYC VM, a dual active-set step 1.8-1.9 and 1.6-1.85, an
+/// interior-point iteration 3.1 and 2.9-3.3; the weights 8, 15 and 25 of session 6, fitted
+/// on the first alone, made (B1) read 58-64 us on the second, 46-51 us with these). A phase
+/// takes
 /// only the steps the work left affords (the wrench dual, the dual active set and the
 /// interior point none at all when it affords none), so one call's work is bounded by the
 /// budget whatever the data; past it the best feasible point is returned as
-/// [`Status::MaxIterations`]. The budget leaves a margin of 1.3 over the hardest call measured
-/// on the paper's vehicle (546 units in `omav bench`'s 120,000 calls, 396 in the certified
-/// tests, which assert a quarter in reserve).
+/// [`Status::MaxIterations`]. The budget leaves a margin of 1.16 over the hardest call
+/// measured on the paper's vehicle (622 units in `omav bench`'s 120,000 calls, its
+/// `max_work_used`; 462 in the certified tests, which assert a quarter in reserve).
 const WORK_MIN: u32 = 720;
 const WORK_PER_GROUP: u32 = 150;
 const WORK_LESS: u32 = 180;
@@ -67,10 +69,10 @@ struct Weight {
     run: u32,
     step: u32,
 }
-const WRENCH_DUAL_WORK: Weight = Weight { run: 32, step: 8 };
+const WRENCH_DUAL_WORK: Weight = Weight { run: 32, step: 11 };
 const PRIMAL_WORK: Weight = Weight { run: 1, step: 10 };
-const DUAL_WORK: Weight = Weight { run: 0, step: 15 };
-const INTERIOR_WORK: Weight = Weight { run: 0, step: 25 };
+const DUAL_WORK: Weight = Weight { run: 0, step: 17 };
+const INTERIOR_WORK: Weight = Weight { run: 0, step: 30 };
 /// Armijo sufficient-increase constant.
 const ARMIJO: f64 = 1e-4;
 /// A stall at the rounding level is accepted when the gap is below this share of `F`.
@@ -1288,12 +1290,18 @@ mod tests {
 
     /// The work budget bounds every call: with a budget of 150 units on random wrenches far
     /// outside the attainable set (five geometries, with and without the rate limit), no call
-    /// takes more steps than 150 units afford at the lightest step weight (8), every output
+    /// takes more steps than 150 units afford at the lightest step weight (10), every output
     /// stays feasible, the budget binds on some calls ([`Status::MaxIterations`]), and the
     /// calls it lets finish agree with the full budget's optimum.
     #[test]
     fn the_work_budget_bounds_every_call() {
         const BUDGET: u32 = 150;
+        let lightest = [WRENCH_DUAL_WORK, PRIMAL_WORK, DUAL_WORK, INTERIOR_WORK]
+            .map(|w| w.step)
+            .into_iter()
+            .min()
+            .unwrap();
+        assert_eq!(lightest, 10);
         let mut sym = uniform(0xb0d9e7_u64);
         for (name, v, dt, mut full) in allocators() {
             let settings = AllocatorSettings {
@@ -1312,9 +1320,10 @@ mod tests {
                 let info = small.allocate(&w, &mut out);
                 let info_full = full.allocate(&w, &mut out_full);
                 most = most.max(info_full.iterations);
-                // Each step weighs at least 8 units; a primal run may start with a unit left.
+                // Each step weighs at least `lightest` units; a primal run may start with a
+                // unit left.
                 assert!(
-                    8 * info.iterations <= BUDGET + 2 * PRIMAL_WORK.run,
+                    lightest * info.iterations <= BUDGET + 2 * PRIMAL_WORK.run,
                     "{name} dt {dt} call {k}: {} steps",
                     info.iterations
                 );
@@ -1333,7 +1342,7 @@ mod tests {
                 }
             }
             // Some calls need more than the small budget, and it stopped them.
-            if 8 * most > BUDGET + 2 * PRIMAL_WORK.run {
+            if lightest * most > BUDGET + 2 * PRIMAL_WORK.run {
                 assert!(bound > 0, "{name} dt {dt}: the budget never bound");
             }
         }

@@ -155,6 +155,13 @@ fn bench_json_has_the_contract_fields() {
         "{rt}"
     );
     assert_eq!(rt["work_budget"].as_u64(), Some(720), "{rt}");
+    // The budget's measured margin: the hardest call's units, within the budget (the budget
+    // caps every call's charge, so a call that hit it shows as a stopped call too).
+    let most = rt["max_work_used"].as_u64().expect("max_work_used");
+    assert!(most > 0 && most <= 720, "{rt}");
+    assert!(rt["budget_capped_calls"].is_u64(), "{rt}");
+    let pinv = rows.iter().find(|r| r["name"] == "pinv").unwrap();
+    assert!(pinv["max_work_used"].is_null(), "{pinv}");
     let phases = rt["phases"].as_array().expect("phases");
     let names: Vec<&str> = phases.iter().map(|p| p["name"].as_str().unwrap()).collect();
     assert_eq!(

@@ -68,6 +68,12 @@ pub struct Row {
     budget_bound_us: Option<f64>,
     /// `realtime` only: one call's work budget, units (`Realtime::work_budget`).
     work_budget: Option<u32>,
+    /// `realtime` only: the most work units one call used over the sequences
+    /// (`Realtime::work_used`), the budget's measured margin.
+    max_work_used: Option<u32>,
+    /// `realtime` only: calls over the sequences that the budget stopped
+    /// (`Status::MaxIterations`).
+    budget_capped_calls: Option<usize>,
     /// `realtime` only (else empty): each phase run alone at its full cap, with its cap and
     /// its cost per step.
     phases: Vec<PhaseCost>,
@@ -355,11 +361,11 @@ pub fn bench_strategy(
         }
     }
     let (worst_case_us, worst_case_iterations) = replay(v, strategy, &hardest)?;
-    let (bounds, phases) = if strategy == Strategy::Realtime {
+    let (bounds, phases, work) = if strategy == Strategy::Realtime {
         let (b, p) = phase_costs(v, seqs)?;
-        (Some(b), p)
+        (Some(b), p, Some(work_over(v, seqs, per_seq)?))
     } else {
-        (None, Vec::new())
+        (None, Vec::new(), None)
     };
     times.sort_by(f64::total_cmp);
     active_times.sort_by(f64::total_cmp);
@@ -383,8 +389,31 @@ pub fn bench_strategy(
         caps_bound_us: bounds.as_ref().map(|b| b.caps),
         budget_bound_us: bounds.as_ref().map(|b| b.budget),
         work_budget: bounds.as_ref().map(|b| b.work_budget),
+        max_work_used: work.map(|w| w.0),
+        budget_capped_calls: work.map(|w| w.1),
         phases,
     })
+}
+
+/// `realtime` over the sequences' first `per_seq` calls each, as the timed run makes them (a
+/// fresh allocator per sequence): the most work units one call used, and the calls the
+/// budget stopped.
+fn work_over(v: &Vehicle, seqs: &[Sequence], per_seq: usize) -> Result<(u32, usize)> {
+    let (mut most, mut capped) = (0, 0);
+    for seq in seqs {
+        let settings = AllocatorSettings {
+            dt_s: seq.dt_s,
+            ..AllocatorSettings::default()
+        };
+        let mut rt = Realtime::new(v, &settings)?;
+        let mut out = rt.new_output();
+        for k in 0..per_seq {
+            let info = rt.allocate(&seq.wrenches[k % seq.wrenches.len()], &mut out);
+            most = most.max(rt.work_used());
+            capped += usize::from(info.status == Status::MaxIterations);
+        }
+    }
+    Ok((most, capped))
 }
 
 /// Reruns each hard call `REPLAY_RUNS` times on a fresh allocator reset to its previous
@@ -500,6 +529,13 @@ fn table(rows: &[Row]) -> String {
              budget ({units} units) {budget:.1} us (each phase alone on the saturated wrenches)",
             r.name
         );
+        if let (Some(most), Some(capped)) = (r.max_work_used, r.budget_capped_calls) {
+            let _ = writeln!(
+                s,
+                "the hardest call used {most} of the {units} units; {capped} calls stopped by \
+                 the budget"
+            );
+        }
         let _ = writeln!(
             s,
             "{:<16} {:>5} {:>6} {:>5} {:>11} {:>12} {:>10} {:>9}",
