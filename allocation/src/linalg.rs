@@ -33,7 +33,7 @@ impl Mat6 {
     pub fn add_outer(&mut self, a: &Vec6, s: f64) {
         for i in 0..6 {
             let ai = s * a[i];
-            for j in 0..=i {
+            for j in 0..i + 1 {
                 self.m[i][j] += ai * a[j];
             }
         }
@@ -43,7 +43,7 @@ impl Mat6 {
     #[inline]
     pub fn add_scaled(&mut self, b: &Mat6, s: f64) {
         for i in 0..6 {
-            for j in 0..=i {
+            for j in 0..i + 1 {
                 self.m[i][j] += s * b.m[i][j];
             }
         }

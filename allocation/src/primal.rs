@@ -341,6 +341,9 @@ pub(crate) struct Primal {
     /// with that block's inverse (the sweeps' data).
     wcols2: Vec<[[f64; 2]; 6]>,
     block: Vec<Block2>,
+    /// For six groups: a point, its `F` and `W (A y - w)`, computed by
+    /// [`Self::objective_here`]; a run starting at that very point reuses them.
+    known: Option<([f64; 12], f64, Vec6)>,
 }
 
 /// A group's diagonal block `M_i = A_i^T W A_i + lambda I` of the Hessian (symmetric,
@@ -432,7 +435,16 @@ impl Primal {
             cols2: vec![[[0.0; 2]; 6]; n],
             wcols2: vec![[[0.0; 2]; 6]; n],
             block: vec![Block2::default(); n],
+            known: None,
         }
+    }
+
+    /// `F` at `self.y`, remembered with the point (six groups) so that a run starting there
+    /// does not evaluate it again.
+    pub(crate) fn objective_here(&mut self, p: &ReferenceProblem, w: &Vec6) -> f64 {
+        let (f, wr) = p.objective_and_residual(&self.y, w);
+        self.known = <[f64; 12]>::try_from(&self.y[..]).ok().map(|y| (y, f, wr));
+        f
     }
 
     /// Block coordinate descent from `self.y` (feasible, stays feasible): up to `sweeps`
@@ -445,7 +457,7 @@ impl Primal {
         let n = p.group_count();
         let (_, mut wr) = p.objective_and_residual(&self.y, w);
         for _ in 0..sweeps {
-            let mut moved = 0.0_f64;
+            let mut moved = false;
             for i in 0..n {
                 let yi = [self.y[2 * i], self.y[2 * i + 1]];
                 let h = columns_dot2(&self.cols2[i], &wr);
@@ -455,14 +467,14 @@ impl Primal {
                 if !(change < 0.0) {
                     continue;
                 }
-                moved = moved.max(dot(d, d) / (set.r * set.r).max(1e-300));
+                moved |= dot(d, d) > SWEEP_STOP * SWEEP_STOP * set.r * set.r;
                 for (r, c) in wr.iter_mut().zip(&self.wcols2[i]) {
                     *r += c[0] * d[0] + c[1] * d[1];
                 }
                 self.y[2 * i] = yi[0] + d[0];
                 self.y[2 * i + 1] = yi[1] + d[1];
             }
-            if moved < SWEEP_STOP * SWEEP_STOP {
+            if !moved {
                 break;
             }
         }
@@ -482,8 +494,14 @@ impl Primal {
             g[2 * i] = h[0] + p.lambda * y[2 * i];
             g[2 * i + 1] = h[1] + p.lambda * y[2 * i + 1];
         }
+        // A move counts when it exceeds SWEEP_STOP of the radius: a comparison with the
+        // squared threshold per group instead of a division per move.
+        let mut far = [0.0; 6];
+        for (f, set) in far.iter_mut().zip(&p.sets) {
+            *f = SWEEP_STOP * SWEEP_STOP * set.r * set.r;
+        }
         for _ in 0..sweeps {
-            let mut moved = 0.0_f64;
+            let mut moved = false;
             for i in 0..6 {
                 let set = &p.sets[i];
                 let yi = [y[2 * i], y[2 * i + 1]];
@@ -492,7 +510,7 @@ impl Primal {
                 if !(change < 0.0) {
                     continue;
                 }
-                moved = moved.max(dot(d, d) / (set.r * set.r).max(1e-300));
+                moved |= dot(d, d) > far[i];
                 y[2 * i] = yi[0] + d[0];
                 y[2 * i + 1] = yi[1] + d[1];
                 let (r0, r1) = (&self.h12[2 * i], &self.h12[2 * i + 1]);
@@ -500,7 +518,7 @@ impl Primal {
                     g[c] += r0[c] * d[0] + r1[c] * d[1];
                 }
             }
-            if moved < SWEEP_STOP * SWEEP_STOP {
+            if !moved {
                 break;
             }
         }
@@ -568,6 +586,13 @@ impl Primal {
     fn release<const NG: usize>(&mut self, p: &ReferenceProblem) -> bool {
         let mut changed = false;
         for i in 0..groups::<NG>(p) {
+            // A free group, or an arc whose multiplier is not negative, stays (the tolerance
+            // below is positive): the common case, without its square root and division.
+            match self.mode[i] {
+                PMode::Free => continue,
+                PMode::Arc if self.mu[i] >= 0.0 => continue,
+                _ => {}
+            }
             let set = p.set(i);
             let g = self.grad[i];
             let tol = 1e-9 * (sqrt(dot(g, g)) + p.lambda * set.r) + 1e-300;
@@ -651,10 +676,14 @@ impl Primal {
                 continue;
             }
             let set = p.set(i);
+            // -mu r: the decrease rate of F per unit of radius inward (none unless positive:
+            // the tolerance is).
+            let pull = -self.mu[i] * set.r;
+            if !(pull > 0.0) {
+                continue;
+            }
             let g = self.grad[i];
             let tol = 1e-9 * (sqrt(dot(g, g)) + p.lambda * set.r) + 1e-300;
-            // -mu r: the decrease rate of F per unit of radius inward.
-            let pull = -self.mu[i] * set.r;
             if pull > tol && best.is_none_or(|(_, b)| pull > b) {
                 best = Some((i, pull));
             }
@@ -709,7 +738,10 @@ impl Primal {
             self.early[i] = false;
         }
         self.no_early = false;
-        let (mut f, mut wr) = Self::objective::<NG>(p, &self.y, w);
+        let (mut f, mut wr) = match self.known.take() {
+            Some((y, f, wr)) if self.y[..] == y[..] => (f, wr),
+            _ => Self::objective::<NG>(p, &self.y, w),
+        };
         let mut iterations = 0;
         let mut stalled = false;
         // Consecutive accepted steps that decreased F by less than SLOW_DECREASE of it while the
@@ -1340,7 +1372,7 @@ impl Primal {
                 for u in 0..N {
                     let g = vg[u] % 6;
                     let d = vd[u];
-                    for v in 0..=u {
+                    for v in 0..u + 1 {
                         m[u][v] = d[0] * t[v][2 * g] + d[1] * t[v][2 * g + 1];
                     }
                     m[u][u] += if clamp && curv[u] < 0.0 { 0.0 } else { curv[u] };

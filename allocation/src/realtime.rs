@@ -710,7 +710,7 @@ impl Realtime {
             }
             for a in 0..m {
                 let i = self.free[a];
-                for b in 0..=a {
+                for b in 0..a + 1 {
                     let mut v = 0.0;
                     if b == a {
                         let (y0, y1) = (self.y[2 * i], self.y[2 * i + 1]);
@@ -888,7 +888,7 @@ impl Realtime {
         self.primal.sweep(&self.problem, w, START_SWEEPS);
         let mut iterations = 0;
         let p = &self.problem;
-        let f_start = p.objective_solver(&self.primal.y, w);
+        let f_start = self.primal.objective_here(p, w);
         let lambda_scale: f64 = 0.5 * p.lambda * p.sets.iter().map(|s| s.r * s.r).sum::<f64>();
         let wd_first_free = f_start >= WRENCH_DUAL_TRIGGER * lambda_scale;
         if !wd_first_free {
