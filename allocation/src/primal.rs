@@ -443,8 +443,21 @@ impl Primal {
     /// does not evaluate it again.
     pub(crate) fn objective_here(&mut self, p: &ReferenceProblem, w: &Vec6) -> f64 {
         let (f, wr) = p.objective_and_residual(&self.y, w);
-        self.known = <[f64; 12]>::try_from(&self.y[..]).ok().map(|y| (y, f, wr));
+        self.remember(f, wr);
         f
+    }
+
+    /// Remembers `F` and `W (A y - w)` at `self.y` (six groups), computed by the caller.
+    pub(crate) fn remember(&mut self, f: f64, wr: Vec6) {
+        self.known = <[f64; 12]>::try_from(&self.y[..]).ok().map(|y| (y, f, wr));
+    }
+
+    /// What [`Self::remember`] kept, if it is for this very point `y` (taken: it is used once).
+    fn known_at(known: &mut Option<([f64; 12], f64, Vec6)>, y: &[f64]) -> Option<(f64, Vec6)> {
+        match known.take() {
+            Some((k, f, wr)) if y == &k[..] => Some((f, wr)),
+            _ => None,
+        }
     }
 
     /// Block coordinate descent from `self.y` (feasible, stays feasible): up to `sweeps`
@@ -487,7 +500,10 @@ impl Primal {
     fn sweep6(&mut self, p: &ReferenceProblem, w: &Vec6, sweeps: u32) {
         let mut y = [0.0; 12];
         y.copy_from_slice(&self.y[..12]);
-        let (_, wr) = p.objective_and_residual_n::<6>(&y, w);
+        let wr = match Self::known_at(&mut self.known, &y) {
+            Some((_, wr)) => wr,
+            None => p.objective_and_residual_n::<6>(&y, w).1,
+        };
         let mut g = [0.0; 12];
         for i in 0..6 {
             let h = columns_dot2(&self.cols2[i], &wr);
@@ -738,10 +754,8 @@ impl Primal {
             self.early[i] = false;
         }
         self.no_early = false;
-        let (mut f, mut wr) = match self.known.take() {
-            Some((y, f, wr)) if self.y[..] == y[..] => (f, wr),
-            _ => Self::objective::<NG>(p, &self.y, w),
-        };
+        let (mut f, mut wr) = Self::known_at(&mut self.known, &self.y)
+            .unwrap_or_else(|| Self::objective::<NG>(p, &self.y, w));
         let mut iterations = 0;
         let mut stalled = false;
         // Consecutive accepted steps that decreased F by less than SLOW_DECREASE of it while the
@@ -1338,7 +1352,6 @@ impl Primal {
         // Six groups: `T = H J` (a row of 12 per variable, one axpy of its group's two rows of
         // `H`), then `M = J^T T`; at a compiled size this is about a third of the
         // instructions of the block-pair assembly, whose shapes branch per pair.
-        let mut t = [[0.0; 12]; N];
         let mut vg = [0usize; N];
         let mut vd = [[0.0; 2]; N];
         let mut curv = [0.0; N];
@@ -1359,18 +1372,20 @@ impl Primal {
                     _ => {}
                 }
             }
-            for v in 0..N {
-                let g = vg[v] % 6;
-                let (r0, r1, d) = (&self.h12[2 * g], &self.h12[2 * g + 1], vd[v]);
-                for c in 0..12 {
-                    t[v][c] = d[0] * r0[c] + d[1] * r1[c];
-                }
-            }
         }
+        // Built row by row, each element written once (a zeroed array first cost a memset).
+        let t: [[f64; 12]; N] = core::array::from_fn(|v| {
+            if NG != 6 {
+                return [0.0; 12];
+            }
+            let g = vg[v].min(5);
+            let (r0, r1, d) = (&self.h12[2 * g], &self.h12[2 * g + 1], vd[v]);
+            core::array::from_fn(|c| d[0] * r0[c] + d[1] * r1[c])
+        });
         for clamp in [false, true] {
             if NG == 6 {
                 for u in 0..N {
-                    let g = vg[u] % 6;
+                    let g = vg[u].min(5);
                     let d = vd[u];
                     for v in 0..u + 1 {
                         m[u][v] = d[0] * t[v][2 * g] + d[1] * t[v][2 * g + 1];

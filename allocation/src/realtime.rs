@@ -878,11 +878,15 @@ impl Realtime {
         // `begin` left P w in self.y.
         self.primal.y.copy_from_slice(&self.y);
         p.project_all(&mut self.primal.y);
+        // Each start's F and residual are remembered for the sweeps, which begin there.
+        let f_clipped = self.primal.objective_here(p, w);
         if self.have_prev {
             self.y_try.copy_from_slice(&self.y_prev);
             p.project_all(&mut self.y_try);
-            if p.objective_solver(&self.y_try, w) < p.objective_solver(&self.primal.y, w) {
+            let (f_prev, wr_prev) = p.objective_and_residual(&self.y_try, w);
+            if f_prev < f_clipped {
                 self.primal.y.copy_from_slice(&self.y_try);
+                self.primal.remember(f_prev, wr_prev);
             }
         }
         self.primal.sweep(&self.problem, w, START_SWEEPS);
