@@ -179,7 +179,7 @@
 //! ```
 //!
 //! whatever the data: `omav bench` measures every term (each phase alone,
-//! [`Realtime::run_phase`]): 46-51 us on the paper's vehicle in quiet runs on an AMD EPYC
+//! [`Realtime::run_phase`]): 44-51 us on the paper's vehicle in quiet runs on an AMD EPYC
 //! VM (the weights of session 6, calibrated on another machine kind, read 58-64 us there:
 //! its wrench-dual and interior-point steps cost more per unit than its primal steps, and
 //! (B1) takes the largest). The budget leaves a margin of 1.16 over the hardest call

@@ -49,11 +49,10 @@ const WRENCH_DUAL_ITERATIONS: u32 = 8;
 /// groups (a unit is a tenth of a primal step: 72 primal steps' worth for up to six groups).
 /// Each phase's run and each of its steps is charged at its weight: its cost relative to a
 /// primal step, measured by `omav bench`'s phase table on the paper's vehicle and rounded up
-/// over two machine kinds (relative to a primal step: a wrench-dual step 1.0-1.0 and
-/// 1.08-1.12 on an AMD EPYC VM, a dual active-set step 1.8-1.9 and 1.6-1.85, an
-/// interior-point iteration 3.1 and 2.9-3.3; the weights 8, 15 and 25 of session 6, fitted
-/// on the first alone, made (B1) read 58-64 us on the second, 46-51 us with these). A phase
-/// takes
+/// over two VMs (relative to a primal step, on session 6's VM and on an AMD EPYC VM: a
+/// wrench-dual step about 1.0 and 1.08-1.12, a dual active-set step 1.8-1.9 and 1.6-1.85, an
+/// interior-point iteration 3.1 and 2.9-3.3; the weights 8, 15 and 25 of session 6, fitted on
+/// the first alone, made (B1) read 58-64 us on the second, 44-51 us with these). A phase takes
 /// only the steps the work left affords (the wrench dual, the dual active set and the
 /// interior point none at all when it affords none), so one call's work is bounded by the
 /// budget whatever the data; past it the best feasible point is returned as
