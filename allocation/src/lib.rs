@@ -171,8 +171,8 @@
 //! Every run and step of a phase is charged its weight ([`Realtime::work_weights`], its
 //! cost relative to a primal step, rounded up over two machine kinds: 11 a wrench-dual step
 //! and 32 its start, 10 a primal step, 17 a dual active-set step or mode round, 30 an
-//! interior-point iteration), and a phase takes only the steps the work left affords. With `c_p` phase `p`'s measured cost
-//! per step and `a_p` its fixed cost per run (`r_p` runs),
+//! interior-point iteration), and a phase takes only the steps the work left affords. With
+//! `c_p` phase `p`'s measured cost per step and `a_p` its fixed cost per run (`r_p` runs),
 //!
 //! ```text
 //! T_call <= T_start + sum_p r_p a_p + B max_p (c_p / weight_p)                            (B1)
@@ -185,10 +185,9 @@
 //! (B1) takes the largest). The budget leaves a margin of 1.16 over the hardest call
 //! measured there (622 units of `omav bench`'s 120,000 calls, reported as
 //! `max_work_used`; 462 of the certified tests', which assert a quarter in reserve); a call
-//! that would
-//! need more returns its best feasible point as `MaxIterations` (none in the bench or the
-//! tests; `the_work_budget_bounds_every_call` shows that a small budget binds and stays
-//! feasible).
+//! that would need more returns its best feasible point as `MaxIterations` (none in the
+//! bench, its `budget_capped_calls`, or the tests; `the_work_budget_bounds_every_call` shows
+//! that a small budget binds and stays feasible).
 //!
 //! **Why this method.** The dual methods we tried first converge slowly or cycle when many
 //! groups saturate: the dual of the wrench (one variable per wrench component) is nearly

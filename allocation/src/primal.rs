@@ -1373,7 +1373,7 @@ impl Primal {
                 }
             }
         }
-        // Built row by row, each element written once (a zeroed array first cost a memset).
+        // Built row by row, each element written once.
         let t: [[f64; 12]; N] = core::array::from_fn(|v| {
             if NG != 6 {
                 return [0.0; 12];

@@ -1304,6 +1304,7 @@ mod tests {
             .into_iter()
             .min()
             .unwrap();
+        // (The doc above names it.)
         assert_eq!(lightest, 10);
         let mut sym = uniform(0xb0d9e7_u64);
         for (name, v, dt, mut full) in allocators() {

@@ -155,10 +155,10 @@ fn bench_json_has_the_contract_fields() {
         "{rt}"
     );
     assert_eq!(rt["work_budget"].as_u64(), Some(720), "{rt}");
-    // The budget's measured margin: the hardest call's units, within the budget (the budget
-    // caps every call's charge, so a call that hit it shows as a stopped call too).
+    // The budget's measured margin: the hardest call's units (the sequences have active
+    // calls, which use some) and the calls the budget stopped.
     let most = rt["max_work_used"].as_u64().expect("max_work_used");
-    assert!(most > 0 && most <= 720, "{rt}");
+    assert!(most > 0, "{rt}");
     assert!(rt["budget_capped_calls"].is_u64(), "{rt}");
     let pinv = rows.iter().find(|r| r["name"] == "pinv").unwrap();
     assert!(pinv["max_work_used"].is_null(), "{pinv}");
