@@ -206,9 +206,9 @@
 //! vehicles about 1% of random calls on the eight-group one with the rate limit, a few in ten
 //! thousand on the paper's vehicle). Cold starts on independent random wrenches far outside
 //! the attainable set take four sweeps (a chain of dependent steps; with the pseudo-inverse and
-//! the output, the start is 0.85-0.96 us) and
-//! about 3.4 Newton steps at about 0.3 us each, plus the certificate: above the 1.5 us target
-//! at p50. The wrench dual is not the main method because far outside the attainable set a
+//! the output, the start is 0.85-0.96 us, 1.07-1.14 us on an AMD EPYC VM) and about 3.4
+//! Newton steps at 0.38-0.40 us each (0.51-0.55 us there: `omav bench`'s phase table), plus
+//! the certificate: above the 1.5 us target at p50. The wrench dual is not the main method because far outside the attainable set a
 //! free group's piece of (D1) is a sliver (`|q_i| <= lambda r_i`); a variant with the free
 //! groups' forces as unknowns beside `n` certified 84% of those calls in about 3.4 steps, but
 //! its failures and its cost per step made the bench slower (measured, not kept). The worst

@@ -342,7 +342,9 @@ pub(crate) struct Primal {
     wcols2: Vec<[[f64; 2]; 6]>,
     block: Vec<Block2>,
     /// For six groups: a point, its `F` and `W (A y - w)`, computed by
-    /// [`Self::objective_here`]; a run starting at that very point reuses them.
+    /// [`Self::objective_here`] or given to [`Self::remember`]; the six-group sweeps and a
+    /// run starting at that very point reuse them (taken once). Other group counts keep none
+    /// and evaluate as before.
     known: Option<([f64; 12], f64, Vec6)>,
 }
 
