@@ -77,8 +77,8 @@
 //! Newton starts near its quadratic region: on the bench's saturated wrenches, 6.5 Newton
 //! steps a call without the sweeps, 3.6 after four. The sweeps stop early when one moves
 //! no group by more than 1e-3 of its radius (a warm start). The system (M1) is formed from
-//! the precomputed `H = A^T W A + lambda I` (`J` is the identity on a free group and one unit vector on an arc or a line):
-//! as `J^T (H J)` from `H`'s rows for six groups (run at a compiled group count), group pair
+//! the precomputed `H = A^T W A + lambda I` (`J` is the identity on a free group and one
+//! unit vector on an arc or a line): as `J^T (H J)` from `H`'s rows for six groups (run at a compiled group count), group pair
 //! by group pair from its 2 x 2 blocks otherwise; it is factored at a compiled size per
 //! variable count.
 //! A step that decreases `F` by less than 0.1% while the reduced gradient stays above a tenth
@@ -209,9 +209,9 @@
 //! the output, the start is 0.85-0.96 us, 1.07-1.14 us on an AMD EPYC VM) and about 3.4
 //! Newton steps at 0.38-0.40 us each (0.51-0.55 us there: `omav bench`'s phase table), plus
 //! the certificate: above the 1.5 us target at p50. The wrench dual is not the main method
-//! because far outside the attainable set a free group's piece of (D1) is a sliver (`|q_i|
-//! <= lambda r_i`); a variant with the free
-//! groups' forces as unknowns beside `n` certified 84% of those calls in about 3.4 steps, but
+//! because far outside the attainable set a free group's piece of (D1) is a sliver
+//! (`|q_i| <= lambda r_i`); a variant with the free groups' forces as unknowns beside `n`
+//! certified 84% of those calls in about 3.4 steps, but
 //! its failures and its cost per step made the bench slower (measured, not kept). The worst
 //! case is bounded but not small: the hardest call found takes 39 steps in about 22 us
 //! (`worst_case_us` of `omav bench`), and the bound (B1) is about 42 us, twice that: the
