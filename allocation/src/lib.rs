@@ -78,9 +78,9 @@
 //! steps a call without the sweeps, 3.6 after four. The sweeps stop early when one moves
 //! no group by more than 1e-3 of its radius (a warm start). The system (M1) is formed from
 //! the precomputed `H = A^T W A + lambda I` (`J` is the identity on a free group and one
-//! unit vector on an arc or a line): as `J^T (H J)` from `H`'s rows for six groups (run at a compiled group count), group pair
-//! by group pair from its 2 x 2 blocks otherwise; it is factored at a compiled size per
-//! variable count.
+//! unit vector on an arc or a line): as `J^T (H J)` from `H`'s rows for six groups (run at
+//! a compiled group count), group pair by group pair from its 2 x 2 blocks otherwise; it is
+//! factored at a compiled size per variable count.
 //! A step that decreases `F` by less than 0.1% while the reduced gradient stays above a tenth
 //! of its scale is slow (a near-degenerate optimum, see the weaknesses): after one, full
 //! steps get a second-order correction (the retraction's curvature moves the wrench at
