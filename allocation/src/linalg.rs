@@ -220,6 +220,126 @@ pub fn cholesky_padded_solve<const N: usize>(l: &[[f64; N]; N], b: &mut [f64; N]
     }
 }
 
+/// In-place `L D L^T` factorization of a fixed-size symmetric matrix (lower triangle read):
+/// the unit lower factor `L` is written below the diagonal and `1 / D` on it (the inverse
+/// pivots, which the solves multiply by). No square root: each column's chain of dependent
+/// operations is one division shorter than [`cholesky_padded`]'s square root and division.
+/// Pad a smaller system with the identity. Returns false when a pivot is not positive or not
+/// finite (as Cholesky would).
+#[must_use]
+pub fn ldl_padded<const N: usize>(a: &mut [[f64; N]; N]) -> bool {
+    // The pivots themselves, for the row products `L_jk D_k`.
+    let mut d = [0.0; N];
+    for j in 0..N {
+        let mut v = [0.0; N];
+        let mut dj = a[j][j];
+        for k in 0..j {
+            v[k] = a[j][k] * d[k];
+            dj -= a[j][k] * v[k];
+        }
+        if !(dj > 0.0 && dj <= f64::MAX) {
+            return false;
+        }
+        d[j] = dj;
+        let inv = 1.0 / dj;
+        a[j][j] = inv;
+        for i in j + 1..N {
+            let mut s = a[i][j];
+            for k in 0..j {
+                s -= a[i][k] * v[k];
+            }
+            a[i][j] = s * inv;
+        }
+    }
+    true
+}
+
+/// Solves `L D L^T x = b` in place with the factor of [`ldl_padded`].
+pub fn ldl_padded_solve<const N: usize>(l: &[[f64; N]; N], b: &mut [f64; N]) {
+    for i in 0..N {
+        let mut s = b[i];
+        for k in 0..i {
+            s -= l[i][k] * b[k];
+        }
+        b[i] = s;
+    }
+    for i in 0..N {
+        b[i] *= l[i][i];
+    }
+    for i in (0..N).rev() {
+        let mut s = b[i];
+        for k in i + 1..N {
+            s -= l[k][i] * b[k];
+        }
+        b[i] = s;
+    }
+}
+
+/// [`ldl_padded`] at a run-time size: the `m x m` symmetric matrix `a` (row-major, leading
+/// dimension `m`, lower triangle read) gets `L` below its diagonal and `1 / D` on it. Returns
+/// false when a pivot is not positive or not finite, or `a` is too short.
+#[must_use]
+pub fn ldl_in_place(a: &mut [f64], m: usize) -> bool {
+    if a.len() < m * m {
+        return false;
+    }
+    // The current row's products `L_jk D_k` on the stack up to this size; past it (a vehicle
+    // of more than 32 groups) each is recomputed from the stored inverse pivot.
+    const MAX: usize = 64;
+    let mut v = [0.0; MAX];
+    for j in 0..m {
+        let mut dj = a[j * m + j];
+        for k in 0..j {
+            let vk = a[j * m + k] / a[k * m + k];
+            if k < MAX {
+                v[k] = vk;
+            }
+            dj -= a[j * m + k] * vk;
+        }
+        if !(dj > 0.0 && dj <= f64::MAX) {
+            return false;
+        }
+        let inv = 1.0 / dj;
+        a[j * m + j] = inv;
+        for i in j + 1..m {
+            let mut s = a[i * m + j];
+            for k in 0..j {
+                let vk = if k < MAX {
+                    v[k]
+                } else {
+                    a[j * m + k] / a[k * m + k]
+                };
+                s -= a[i * m + k] * vk;
+            }
+            a[i * m + j] = s * inv;
+        }
+    }
+    true
+}
+
+/// Solves `L D L^T x = b` in place in `b` with an `m x m` factor of [`ldl_padded`] stored
+/// row-major with leading dimension `m` (the size's own).
+pub fn ldl_solve_in_place(l: &[f64], m: usize, b: &mut [f64]) {
+    if l.len() < m * m || b.len() < m {
+        return;
+    }
+    for i in 0..m {
+        let row = &l[i * m..i * m + i];
+        let s = b[i] - row.iter().zip(&b[..i]).map(|(x, y)| x * y).sum::<f64>();
+        b[i] = s;
+    }
+    for i in 0..m {
+        b[i] *= l[i * m + i];
+    }
+    for i in (0..m).rev() {
+        let mut s = b[i];
+        for k in i + 1..m {
+            s -= l[k * m + i] * b[k];
+        }
+        b[i] = s;
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -304,6 +424,34 @@ mod tests {
             assert!((xf[i] - x6[i]).abs() < 1e-12 * (1.0 + x6[i].abs()), "{i}");
         }
         assert_eq!(&xf[6..], &[0.0, 0.0]);
+        // L D L^T, fixed and run-time sizes, on the same padded system.
+        let mut g = [[0.0; 8]; 8];
+        for i in 0..8 {
+            for j in 0..=i {
+                g[i][j] = if i < 6 {
+                    s.m[i][j]
+                } else {
+                    f64::from(u8::from(i == j))
+                };
+            }
+        }
+        let mut h = [0.0; 64];
+        h.copy_from_slice(g.as_flattened());
+        assert!(ldl_padded(&mut g));
+        let mut xg = [0.0; 8];
+        xg[..6].copy_from_slice(&b);
+        ldl_padded_solve(&g, &mut xg);
+        assert!(ldl_in_place(&mut h, 8));
+        let mut xh = xg;
+        xh[..6].copy_from_slice(&b);
+        xh[6..].fill(0.0);
+        ldl_solve_in_place(&h, 8, &mut xh);
+        for i in 0..6 {
+            assert!((xg[i] - x6[i]).abs() < 1e-12 * (1.0 + x6[i].abs()), "{i}");
+            assert!((xh[i] - x6[i]).abs() < 1e-12 * (1.0 + x6[i].abs()), "{i}");
+        }
+        assert_eq!(&xg[6..], &[0.0, 0.0]);
+        assert_eq!(&xh[6..], &[0.0, 0.0]);
     }
 
     #[test]
@@ -317,5 +465,12 @@ mod tests {
         }
         t.m[3][3] = f64::NAN;
         assert!(t.cholesky().is_none());
+        // L D L^T rejects the same: a zero pivot, a NaN.
+        let mut z = [[0.0; 2]; 2];
+        z[0][0] = 1.0;
+        assert!(!ldl_padded(&mut z));
+        let mut q = [1.0, 0.0, 0.0, f64::NAN];
+        assert!(!ldl_in_place(&mut q, 2));
+        assert!(!ldl_in_place(&mut [1.0; 3], 2));
     }
 }

@@ -10,9 +10,7 @@
 //! `mu_i = -(y_i . grad_i F) / r_i^2` is the arc's multiplier: the curvature of the circle
 //! enters the Hessian exactly through it (Riemannian Newton on the arcs).
 
-use crate::linalg::{
-    Mat6, Vec6, cholesky_in_place, cholesky_padded, cholesky_padded_solve, cholesky_solve_in_place,
-};
+use crate::linalg::{Mat6, Vec6, ldl_in_place, ldl_padded, ldl_padded_solve, ldl_solve_in_place};
 
 /// Variables up to which the Newton system lives on the stack in a fixed-size array (six
 /// free groups); larger vehicles use the heap buffers sized at construction.
@@ -148,11 +146,14 @@ pub(crate) fn groups<const NG: usize>(p: &ReferenceProblem) -> usize {
 }
 
 /// `t` scaled onto the circle of radius `r` (unchanged at the origin): the arcs' retraction.
+/// The scale `r / |t|` is formed as `(r / |t|^2) |t|`: the square root and the division both
+/// start from `|t|^2` and run side by side, where `r / sqrt` chains them (the sweeps are a
+/// chain of dependent block moves; one more rounding, far below the sets' tolerances).
 #[inline]
 fn onto_circle(t: [f64; 2], r: f64) -> [f64; 2] {
-    let nt = sqrt(dot(t, t));
-    if nt > 0.0 {
-        let s = r / nt;
+    let q = dot(t, t);
+    if q > 0.0 {
+        let s = (r / q) * sqrt(q);
         [t[0] * s, t[1] * s]
     } else {
         t
@@ -843,14 +844,14 @@ impl Primal {
                 } else {
                     let mut mat = core::mem::take(&mut self.mat);
                     self.assemble::<NG>(n, gram, &mut mat[..k * k], k, false);
-                    let mut ok = cholesky_in_place(&mut mat[..k * k], k);
+                    let mut ok = ldl_in_place(&mut mat[..k * k], k);
                     if !ok {
                         self.assemble::<NG>(n, gram, &mut mat[..k * k], k, true);
-                        ok = cholesky_in_place(&mut mat[..k * k], k);
+                        ok = ldl_in_place(&mut mat[..k * k], k);
                     }
                     if ok {
                         self.step[..k].copy_from_slice(&self.rhs[..k]);
-                        cholesky_solve_in_place(&mat[..k * k], k, &mut self.step[..k]);
+                        ldl_solve_in_place(&mat[..k * k], k, &mut self.step[..k]);
                     }
                     self.mat = mat;
                     if !ok {
@@ -1116,7 +1117,7 @@ impl Primal {
                 c[o + a] = -dot(self.var_dirs[i][a], h);
             }
         }
-        cholesky_solve_in_place(&self.mat[..k * k], k, c);
+        ldl_solve_in_place(&self.mat[..k * k], k, c);
         let (sets, mode) = (&p.sets[..n], &self.mode[..n]);
         let y2 = &mut self.soc_y[..2 * n];
         y2.copy_from_slice(&self.y_try[..2 * n]);
@@ -1397,10 +1398,10 @@ impl Primal {
             } else {
                 self.assemble::<NG>(n, gram, m.as_flattened_mut(), N, clamp);
             }
-            if cholesky_padded(&mut m) {
+            if ldl_padded(&mut m) {
                 let mut x = [0.0; N];
                 x.copy_from_slice(&self.rhs[..N]);
-                cholesky_padded_solve(&m, &mut x);
+                ldl_padded_solve(&m, &mut x);
                 self.step[..N].copy_from_slice(&x);
                 if keep_factor {
                     // The factor, kept for a second-order correction of this step.
