@@ -142,6 +142,13 @@ fn bench_json_has_the_contract_fields() {
     }
     let rt = rows.iter().find(|r| r["name"] == "realtime").unwrap();
     assert!(rt["worst_objective_gap"].as_f64().unwrap() <= 1e-6);
+    // The ratio to clarabel on active calls, from the two rows of this run.
+    let clarabel = rows.iter().find(|r| r["name"] == "clarabel").unwrap();
+    assert_eq!(clarabel["clarabel_ratio_p50_active"].as_f64(), Some(1.0));
+    let ratio = rt["clarabel_ratio_p50_active"].as_f64().expect("ratio");
+    let expected =
+        clarabel["p50_active_us"].as_f64().unwrap() / rt["p50_active_us"].as_f64().unwrap();
+    assert!((ratio - expected).abs() <= 1e-12 * expected, "{rt}");
     // The bound on one call: the smaller of the caps' and the work budget's, from each phase's
     // measured cost.
     let num = |f: &str| rt[f].as_f64().unwrap_or_else(|| panic!("{f} in {rt}"));

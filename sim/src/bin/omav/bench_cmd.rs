@@ -48,6 +48,10 @@ pub struct Row {
     active_share: f64,
     p50_active_us: f64,
     p99_active_us: f64,
+    /// Clarabel's `p50_active_us` over this strategy's, both measured in this run (how many
+    /// times faster on the calls where a cone is active; 1 for clarabel itself; null when
+    /// clarabel is not run or either has no active call).
+    clarabel_ratio_p50_active: Option<f64>,
     worst_objective_gap: f64,
     max_constraint_violation_n: f64,
     /// The hardest calls replayed: the slowest median time, us, over `REPLAY_CALLS` calls with
@@ -380,6 +384,8 @@ pub fn bench_strategy(
         max_iterations: iters_max,
         active_share: active_times.len() as f64 / calls.max(1) as f64,
         p50_active_us: percentile(&active_times, 0.5),
+        // Filled in by `run` once every strategy is measured.
+        clarabel_ratio_p50_active: None,
         p99_active_us: percentile(&active_times, 0.99),
         worst_objective_gap: worst_gap,
         max_constraint_violation_n: worst_violation,
@@ -460,6 +466,15 @@ pub fn run(args: &BenchArgs) -> Result<ExitCode> {
         };
         rows.push(bench_strategy(&v, s, &seqs, n, args.gap_samples)?);
     }
+    let reference = rows
+        .iter()
+        .find(|r| r.name == Strategy::Clarabel.name())
+        .map(|r| r.p50_active_us);
+    for r in &mut rows {
+        r.clarabel_ratio_p50_active = reference
+            .map(|c| c / r.p50_active_us)
+            .filter(|x| x.is_finite() && *x > 0.0);
+    }
     let text = if args.json {
         serde_json::to_string(&serde_json::json!({ "strategies": rows }))?
     } else {
@@ -512,6 +527,20 @@ fn table(rows: &[Row]) -> String {
             r.max_constraint_violation_n,
             r.worst_case_us,
             r.worst_case_iterations
+        );
+    }
+    let ratios: Vec<String> = rows
+        .iter()
+        .filter_map(|r| {
+            r.clarabel_ratio_p50_active
+                .map(|x| format!("{} {x:.1}x", r.name))
+        })
+        .collect();
+    if !ratios.is_empty() {
+        let _ = writeln!(
+            s,
+            "\nclarabel's p50 on active calls over each strategy's (this run): {}",
+            ratios.join(", ")
         );
     }
     for r in rows {
