@@ -38,7 +38,7 @@
 //! Woodbury, as in the primal method's bound).
 
 use crate::linalg::{
-    Mat6, Vec6, cholesky_in_place, cholesky_padded, cholesky_padded_solve, cholesky_solve_in_place,
+    Mat6, Vec6, ldl_in_place, ldl_padded, ldl_padded_solve, ldl_solve_in_place,
 };
 use crate::primal::{Blocks, Limits, groups, half_inverse_form};
 use crate::problem::{GroupSet, ReferenceProblem, SetKind};
@@ -238,7 +238,7 @@ impl<const N: usize> Dense<N> {
             self.mat[2 * i + 1][2 * i + 1] += d[2];
         }
         self.fac = self.mat;
-        cholesky_padded(&mut self.fac)
+        ldl_padded(&mut self.fac)
     }
 
     /// `x = mat^-1 b`, with one step of iterative refinement when `refine` (`b` and `x` of
@@ -247,7 +247,7 @@ impl<const N: usize> Dense<N> {
         let m = b.len();
         let mut x = [0.0; N];
         x[..m].copy_from_slice(b);
-        cholesky_padded_solve(&self.fac, &mut x);
+        ldl_padded_solve(&self.fac, &mut x);
         if !refine {
             out.copy_from_slice(&x[..m]);
             return;
@@ -260,7 +260,7 @@ impl<const N: usize> Dense<N> {
             }
             r[i] = b[i] - h;
         }
-        cholesky_padded_solve(&self.fac, &mut r);
+        ldl_padded_solve(&self.fac, &mut r);
         for i in 0..m {
             out[i] = x[i] + r[i];
         }
@@ -595,7 +595,7 @@ impl Interior {
             return self.d16.factor(&self.blocks[..n]);
         }
         self.fac.copy_from_slice(&self.mat);
-        cholesky_in_place(&mut self.fac, m)
+        ldl_in_place(&mut self.fac, m)
     }
 
     /// `l <> d_s` per cone into `dz` (a scratch until [`Self::multiplier_step`]): `-l` for the
@@ -669,7 +669,7 @@ impl Interior {
             return;
         }
         self.dy.copy_from_slice(&self.b);
-        cholesky_solve_in_place(&self.fac, m, &mut self.dy);
+        ldl_solve_in_place(&self.fac, m, &mut self.dy);
         if !refine {
             return;
         }
@@ -686,7 +686,7 @@ impl Interior {
             }
             self.res[r] = self.b[r] - h;
         }
-        cholesky_solve_in_place(&self.fac, m, &mut self.res);
+        ldl_solve_in_place(&self.fac, m, &mut self.res);
         for r in 0..m {
             self.dy[r] += self.res[r];
         }
