@@ -37,9 +37,7 @@
 //! (r_i^2 - |y_i|^2) + sum_e z_e s_e + 1/2 v^T Q^-1 v`, exact at every iterate (`Q^-1` by
 //! Woodbury, as in the primal method's bound).
 
-use crate::linalg::{
-    Mat6, Vec6, ldl_in_place, ldl_padded, ldl_padded_solve, ldl_solve_in_place,
-};
+use crate::linalg::{Mat6, Vec6, ldl_in_place, ldl_padded, ldl_padded_solve, ldl_solve_in_place};
 use crate::primal::{Blocks, Limits, groups, half_inverse_form};
 use crate::problem::{GroupSet, ReferenceProblem, SetKind};
 use alloc::vec;

@@ -56,8 +56,8 @@ const WRENCH_DUAL_ITERATIONS: u32 = 8;
 /// only the steps the work left affords (the wrench dual, the dual active set and the
 /// interior point none at all when it affords none), so one call's work is bounded by the
 /// budget whatever the data; past it the best feasible point is returned as
-/// [`Status::MaxIterations`]. The budget leaves a margin of 1.16 over the hardest call
-/// measured on the paper's vehicle (622 units in `omav bench`'s 120,000 calls, its
+/// [`Status::MaxIterations`]. The budget leaves a margin of 1.06 over the hardest call
+/// measured on the paper's vehicle (680 units in `omav bench`'s 120,000 calls, its
 /// `max_work_used`; 462 in the certified tests, which assert a quarter in reserve).
 const WORK_MIN: u32 = 720;
 const WORK_PER_GROUP: u32 = 150;
