@@ -2,13 +2,29 @@
 //!
 //! `core` has no transcendental functions, so every crate of the workspace that must build
 //! without `std` calls these thin wrappers over [`libm`] instead of the inherent `f64` methods.
-//! They are `#[inline]` and cost the same as the `std` versions on x86_64.
+//! They are `#[inline]` and cost the same as the `std` versions on x86_64, with one exception
+//! that [`sqrt`] works around: see there.
 
-/// Square root.
+/// Square root (correctly rounded, so the same bits with and without `std`).
+///
+/// With `std`, the inherent `f64::sqrt`, which the compiler knows: it emits the instruction in
+/// the encoding of the enabled target features. Without `std`, [`libm::sqrt`], which on x86_64
+/// is an inline-assembly `sqrtsd` in the legacy SSE encoding: in a build with AVX enabled
+/// (`-C target-cpu=native` on most machines) every such instruction mixes with the
+/// compiler's VEX-encoded code, and on the AMD EPYC VM of session 8 that made `realtime`'s
+/// saturated calls 2.6x slower (p50 3.2 -> 8.4-9.0 us, `saturated_calls 40000`, pinned to one
+/// core) where `f64::sqrt` makes them about 6% faster than the baseline build.
 #[inline]
 #[must_use]
 pub fn sqrt(x: f64) -> f64 {
-    libm::sqrt(x)
+    #[cfg(feature = "std")]
+    {
+        x.sqrt()
+    }
+    #[cfg(not(feature = "std"))]
+    {
+        libm::sqrt(x)
+    }
 }
 
 /// Sine of an angle in rad.
@@ -99,6 +115,26 @@ mod tests {
         assert!((wrap_angle(3.0 * PI) - PI).abs() < 1e-12);
         assert!((wrap_angle(0.5 + 4.0 * PI) - 0.5).abs() < 1e-12);
         assert!((wrap_angle(-0.5 - 4.0 * PI) + 0.5).abs() < 1e-12);
+    }
+
+    /// `f64::sqrt` (with `std`) and `libm::sqrt` (without) are both correctly rounded: the same
+    /// bits on normal, subnormal, huge, zero and non-finite arguments.
+    #[test]
+    fn sqrt_is_libm_bit_for_bit() {
+        let mut x = f64::MIN_POSITIVE / 1024.0;
+        let mut seed = 7u64;
+        while x < 1e300 {
+            seed = seed
+                .wrapping_mul(6_364_136_223_846_793_005)
+                .wrapping_add(1_442_695_040_888_963_407);
+            let v = x * (1.0 + (seed >> 11) as f64 / (1u64 << 53) as f64);
+            assert_eq!(sqrt(v).to_bits(), libm::sqrt(v).to_bits(), "{v:e}");
+            x *= 1.37;
+        }
+        for v in [0.0, -0.0, 1.0, 4.0, f64::MAX, f64::INFINITY] {
+            assert_eq!(sqrt(v).to_bits(), libm::sqrt(v).to_bits(), "{v:e}");
+        }
+        assert!(sqrt(-1.0).is_nan() && sqrt(f64::NAN).is_nan());
     }
 
     #[test]
