@@ -283,14 +283,15 @@ pub fn ldl_in_place(a: &mut [f64], m: usize) -> bool {
     if a.len() < m * m {
         return false;
     }
-    // The current row's products `L_jk D_k` on the stack up to this size; past it (a vehicle
-    // of more than 32 groups) each is recomputed from the stored inverse pivot.
+    // The pivots and the current row's products `L_jk D_k` on the stack up to this size; past
+    // it (a vehicle of more than 32 groups) a pivot is recovered from its stored inverse.
     const MAX: usize = 64;
-    let mut v = [0.0; MAX];
+    let (mut d, mut v) = ([0.0; MAX], [0.0; MAX]);
     for j in 0..m {
         let mut dj = a[j * m + j];
         for k in 0..j {
-            let vk = a[j * m + k] / a[k * m + k];
+            let dk = if k < MAX { d[k] } else { 1.0 / a[k * m + k] };
+            let vk = a[j * m + k] * dk;
             if k < MAX {
                 v[k] = vk;
             }
@@ -298,6 +299,9 @@ pub fn ldl_in_place(a: &mut [f64], m: usize) -> bool {
         }
         if !(dj > 0.0 && dj <= f64::MAX) {
             return false;
+        }
+        if j < MAX {
+            d[j] = dj;
         }
         let inv = 1.0 / dj;
         a[j * m + j] = inv;
@@ -406,16 +410,14 @@ mod tests {
         let mut bad = [1.0, 2.0, 2.0, 1.0];
         assert!(!cholesky_in_place(&mut bad, 2));
         // The fixed-size version on a 6 x 6 system padded to 8 x 8 with the identity.
-        let mut f = [[0.0; 8]; 8];
-        for i in 0..8 {
-            for j in 0..=i {
-                f[i][j] = if i < 6 {
-                    s.m[i][j]
-                } else {
-                    f64::from(u8::from(i == j))
-                };
-            }
-        }
+        let padded: [[f64; 8]; 8] = core::array::from_fn(|i| {
+            core::array::from_fn(|j| match (i < 6, j <= i) {
+                (true, true) => s.m[i][j],
+                (false, true) => f64::from(u8::from(i == j)),
+                _ => 0.0,
+            })
+        });
+        let mut f = padded;
         assert!(cholesky_padded(&mut f));
         let mut xf = [0.0; 8];
         xf[..6].copy_from_slice(&b);
@@ -425,16 +427,7 @@ mod tests {
         }
         assert_eq!(&xf[6..], &[0.0, 0.0]);
         // L D L^T, fixed and run-time sizes, on the same padded system.
-        let mut g = [[0.0; 8]; 8];
-        for i in 0..8 {
-            for j in 0..=i {
-                g[i][j] = if i < 6 {
-                    s.m[i][j]
-                } else {
-                    f64::from(u8::from(i == j))
-                };
-            }
-        }
+        let mut g = padded;
         let mut h = [0.0; 64];
         h.copy_from_slice(g.as_flattened());
         assert!(ldl_padded(&mut g));
@@ -452,6 +445,45 @@ mod tests {
         }
         assert_eq!(&xg[6..], &[0.0, 0.0]);
         assert_eq!(&xh[6..], &[0.0, 0.0]);
+    }
+
+    /// The run-time `L D L^T` past its stack buffers (more than 64 variables, where a pivot is
+    /// recovered from its stored inverse) solves a 70 x 70 system as Cholesky does.
+    #[test]
+    fn ldl_solves_a_system_past_its_stack_size() {
+        const M: usize = 70;
+        let mut seed = 3u64;
+        let mut rnd = || {
+            seed = seed
+                .wrapping_mul(6_364_136_223_846_793_005)
+                .wrapping_add(1_442_695_040_888_963_407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        // S = B B^T + I with B of 70 x 8 random entries.
+        let b: alloc::vec::Vec<[f64; 8]> =
+            (0..M).map(|_| core::array::from_fn(|_| rnd())).collect();
+        let mut a = alloc::vec![0.0; M * M];
+        for i in 0..M {
+            for j in 0..=i {
+                let dot: f64 = b[i].iter().zip(&b[j]).map(|(x, y)| x * y).sum();
+                a[i * M + j] = dot + f64::from(u8::from(i == j));
+            }
+        }
+        let mut c = a.clone();
+        let rhs: alloc::vec::Vec<f64> = (0..M).map(|_| rnd()).collect();
+        let (mut x, mut y) = (rhs.clone(), rhs);
+        assert!(ldl_in_place(&mut a, M));
+        ldl_solve_in_place(&a, M, &mut x);
+        assert!(cholesky_in_place(&mut c, M));
+        cholesky_solve_in_place(&c, M, &mut y);
+        for i in 0..M {
+            assert!(
+                (x[i] - y[i]).abs() < 1e-12 * (1.0 + y[i].abs()),
+                "{i}: {} {}",
+                x[i],
+                y[i]
+            );
+        }
     }
 
     #[test]
