@@ -217,10 +217,11 @@
 //! certified 84% of those calls in about 3.4 steps, but
 //! its failures and its cost per step made the bench slower (measured, not kept). The worst
 //! case is bounded but not small: the hardest call found takes 39 steps in about 22 us
-//! (`worst_case_us` of `omav bench`), and the bound (B1) is about 42 us, twice that: the
-//! budget must cover a call that runs every fallback, and the interior point's iterations
-//! (about 11k instructions each, 1.3-1.4 us) are the costliest. On the eight-group vehicle
-//! (16 x 16 interior-point systems) the bound is about 120 us.
+//! (`worst_case_us` of `omav bench`; 28-29 us on the AMD EPYC VM), and the bound (B1) is
+//! about 42 us (42-48 us there), about twice that: the budget must cover a call that runs
+//! every fallback, and the interior point's iterations (about 11k instructions each, 1.3-1.4
+//! us; 1.7-1.8 us there) are the costliest. On the eight-group vehicle (16 x 16
+//! interior-point systems) the bound is about 120 us (98-112 us there).
 //!
 //! ## Tilts, idle speed, priorities, faults
 //! - Tilts are continuous: `a = a_prev + atan2(sin(a - a_prev), cos(a - a_prev))` never jumps
@@ -635,6 +636,33 @@ macro_rules! each {
             AnyAllocator::Realtime($a) => $e,
         }
     };
+}
+
+impl AnyAllocator {
+    /// The work units the last call used of `realtime`'s budget
+    /// ([`Realtime::work_used`]); `None` for the other strategies, which have none.
+    ///
+    /// ```
+    /// use omav_allocation::{Allocator, AllocatorSettings, Strategy};
+    /// use omav_model::Vehicle;
+    ///
+    /// let (v, s) = (Vehicle::bodie2019(), AllocatorSettings::default());
+    /// let far = [80.0, -60.0, 150.0, 6.0, -5.0, 3.0];
+    /// let mut rt = Strategy::Realtime.build(&v, &s).unwrap();
+    /// let mut out = rt.new_output();
+    /// rt.allocate(&far, &mut out);
+    /// assert!(rt.work_used().is_some_and(|u| u > 0 && u <= 720));
+    /// let mut pinv = Strategy::Pinv.build(&v, &s).unwrap();
+    /// pinv.allocate(&far, &mut out);
+    /// assert_eq!(pinv.work_used(), None);
+    /// ```
+    #[must_use]
+    pub fn work_used(&self) -> Option<u32> {
+        match self {
+            AnyAllocator::Realtime(r) => Some(r.work_used()),
+            _ => None,
+        }
+    }
 }
 
 impl Allocator for AnyAllocator {

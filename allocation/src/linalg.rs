@@ -168,64 +168,14 @@ pub fn cholesky_solve_in_place(l: &[f64], m: usize, b: &mut [f64]) {
     }
 }
 
-/// In-place Cholesky factorization of a fixed-size symmetric matrix (lower triangle read and
-/// written); pad a smaller system with the identity. The compile-time size lets the compiler
-/// unroll the loops and drop the bounds checks that dominate a run-time size at these
-/// dimensions (measured: a 6- or 7-variable system with run-time bounds cost about 1,500
-/// instructions to factor). Returns false when a pivot is not positive or not finite.
-#[must_use]
-pub fn cholesky_padded<const N: usize>(a: &mut [[f64; N]; N]) -> bool {
-    for j in 0..N {
-        let mut d = a[j][j];
-        for k in 0..j {
-            d -= a[j][k] * a[j][k];
-        }
-        if !(d > 0.0 && d <= f64::MAX) {
-            return false;
-        }
-        let ljj = sqrt(d);
-        a[j][j] = ljj;
-        let inv = 1.0 / ljj;
-        for i in j + 1..N {
-            let mut s = a[i][j];
-            for k in 0..j {
-                s -= a[i][k] * a[j][k];
-            }
-            a[i][j] = s * inv;
-        }
-    }
-    true
-}
-
-/// Solves `L L^T x = b` in place with the factor of [`cholesky_padded`]. The diagonal's
-/// inverses are taken first, off the substitutions' dependency chains, which then multiply.
-pub fn cholesky_padded_solve<const N: usize>(l: &[[f64; N]; N], b: &mut [f64; N]) {
-    let mut inv = [0.0; N];
-    for i in 0..N {
-        inv[i] = 1.0 / l[i][i];
-    }
-    for i in 0..N {
-        let mut s = b[i];
-        for k in 0..i {
-            s -= l[i][k] * b[k];
-        }
-        b[i] = s * inv[i];
-    }
-    for i in (0..N).rev() {
-        let mut s = b[i];
-        for k in i + 1..N {
-            s -= l[k][i] * b[k];
-        }
-        b[i] = s * inv[i];
-    }
-}
-
 /// In-place `L D L^T` factorization of a fixed-size symmetric matrix (lower triangle read):
 /// the unit lower factor `L` is written below the diagonal and `1 / D` on it (the inverse
 /// pivots, which the solves multiply by). No square root: each column's chain of dependent
-/// operations is one division shorter than [`cholesky_padded`]'s square root and division.
-/// Pad a smaller system with the identity. Returns false when a pivot is not positive or not
-/// finite (as Cholesky would).
+/// operations is one division, where Cholesky's is a square root and a division. Pad a smaller
+/// system with the identity. The compile-time size lets the compiler unroll the loops and drop
+/// the bounds checks that dominate a run-time size at these dimensions (measured with
+/// Cholesky: a 6- or 7-variable system with run-time bounds cost about 1,500 instructions to
+/// factor). Returns false when a pivot is not positive or not finite.
 #[must_use]
 pub fn ldl_padded<const N: usize>(a: &mut [[f64; N]; N]) -> bool {
     // The pivots themselves, for the row products `L_jk D_k`.
@@ -409,35 +359,23 @@ mod tests {
         }
         let mut bad = [1.0, 2.0, 2.0, 1.0];
         assert!(!cholesky_in_place(&mut bad, 2));
-        // The fixed-size version on a 6 x 6 system padded to 8 x 8 with the identity.
-        let padded: [[f64; 8]; 8] = core::array::from_fn(|i| {
+        // L D L^T, fixed and run-time sizes, on the 6 x 6 system padded to 8 x 8 with the
+        // identity.
+        let mut g: [[f64; 8]; 8] = core::array::from_fn(|i| {
             core::array::from_fn(|j| match (i < 6, j <= i) {
                 (true, true) => s.m[i][j],
                 (false, true) => f64::from(u8::from(i == j)),
                 _ => 0.0,
             })
         });
-        let mut f = padded;
-        assert!(cholesky_padded(&mut f));
-        let mut xf = [0.0; 8];
-        xf[..6].copy_from_slice(&b);
-        cholesky_padded_solve(&f, &mut xf);
-        for i in 0..6 {
-            assert!((xf[i] - x6[i]).abs() < 1e-12 * (1.0 + x6[i].abs()), "{i}");
-        }
-        assert_eq!(&xf[6..], &[0.0, 0.0]);
-        // L D L^T, fixed and run-time sizes, on the same padded system.
-        let mut g = padded;
         let mut h = [0.0; 64];
         h.copy_from_slice(g.as_flattened());
         assert!(ldl_padded(&mut g));
         let mut xg = [0.0; 8];
         xg[..6].copy_from_slice(&b);
+        let mut xh = xg;
         ldl_padded_solve(&g, &mut xg);
         assert!(ldl_in_place(&mut h, 8));
-        let mut xh = xg;
-        xh[..6].copy_from_slice(&b);
-        xh[6..].fill(0.0);
         ldl_solve_in_place(&h, 8, &mut xh);
         for i in 0..6 {
             assert!((xg[i] - x6[i]).abs() < 1e-12 * (1.0 + x6[i].abs()), "{i}");

@@ -304,6 +304,8 @@ pub fn bench_strategy(
     let mut worst_gap = f64::NEG_INFINITY;
     let mut worst_violation = 0.0_f64;
     let mut hardest: Vec<Hard> = Vec::with_capacity(REPLAY_CALLS + 1);
+    // `realtime` only: the most work units one call used and the calls the budget stopped.
+    let mut work: Option<(u32, usize)> = None;
     for seq in seqs {
         let settings = AllocatorSettings {
             dt_s: seq.dt_s,
@@ -347,6 +349,12 @@ pub fn bench_strategy(
             }
             iters_sum += u64::from(info.iterations);
             iters_max = iters_max.max(info.iterations);
+            // The work budget's margin, from the timed calls themselves (read after the clock).
+            if let Some(units) = alloc.work_used() {
+                let (most, capped) = work.get_or_insert((0, 0));
+                *most = (*most).max(units);
+                *capped += usize::from(info.status == Status::MaxIterations);
+            }
             calls += 1;
             if info.status == Status::InvalidInput {
                 anyhow::bail!("{}: rejected a finite wrench", strategy.name());
@@ -365,11 +373,11 @@ pub fn bench_strategy(
         }
     }
     let (worst_case_us, worst_case_iterations) = replay(v, strategy, &hardest)?;
-    let (bounds, phases, work) = if strategy == Strategy::Realtime {
+    let (bounds, phases) = if strategy == Strategy::Realtime {
         let (b, p) = phase_costs(v, seqs)?;
-        (Some(b), p, Some(work_over(v, seqs, per_seq)?))
+        (Some(b), p)
     } else {
-        (None, Vec::new(), None)
+        (None, Vec::new())
     };
     times.sort_by(f64::total_cmp);
     active_times.sort_by(f64::total_cmp);
@@ -399,27 +407,6 @@ pub fn bench_strategy(
         budget_capped_calls: work.map(|w| w.1),
         phases,
     })
-}
-
-/// `realtime` over the sequences' first `per_seq` calls each, as the timed run makes them (a
-/// fresh allocator per sequence): the most work units one call used, and the calls the
-/// budget stopped.
-fn work_over(v: &Vehicle, seqs: &[Sequence], per_seq: usize) -> Result<(u32, usize)> {
-    let (mut most, mut capped) = (0, 0);
-    for seq in seqs {
-        let settings = AllocatorSettings {
-            dt_s: seq.dt_s,
-            ..AllocatorSettings::default()
-        };
-        let mut rt = Realtime::new(v, &settings)?;
-        let mut out = rt.new_output();
-        for k in 0..per_seq {
-            let info = rt.allocate(&seq.wrenches[k % seq.wrenches.len()], &mut out);
-            most = most.max(rt.work_used());
-            capped += usize::from(info.status == Status::MaxIterations);
-        }
-    }
-    Ok((most, capped))
 }
 
 /// Reruns each hard call `REPLAY_RUNS` times on a fresh allocator reset to its previous
