@@ -877,9 +877,10 @@ impl Realtime {
         // `begin` left P w in self.y.
         self.primal.y.copy_from_slice(&self.y);
         p.project_all(&mut self.primal.y);
-        // Each start's F and residual are remembered for the sweeps, which begin there.
-        let f_clipped = self.primal.objective_here(p, w);
+        // Each start's F and residual are remembered for the sweeps, which begin there (the
+        // clipped point's only when it is compared: otherwise the sweeps evaluate it).
         if self.have_prev {
+            let f_clipped = self.primal.objective_here(p, w);
             self.y_try.copy_from_slice(&self.y_prev);
             p.project_all(&mut self.y_try);
             let (f_prev, wr_prev) = p.objective_and_residual(&self.y_try, w);
