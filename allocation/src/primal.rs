@@ -334,6 +334,10 @@ pub(crate) struct Primal {
     soc_y: Vec<f64>,
     /// `A^T W A + lambda I` as 12 x 12 rows for six groups (set by [`Self::set_hessian`]).
     h12: [[f64; 12]; 12],
+    /// For the sweeps (six groups): column `2 j + a` holds `M_i^-1 H_ij e_a` over the other
+    /// groups `i` (zero on group `j`'s own rows), so that group `j`'s move `d` updates every
+    /// block minimizer as `v -= rz[2 j] d_0 + rz[2 j + 1] d_1`.
+    rz: [[f64; 12]; 12],
     /// Each group's two columns interleaved, `[c0[k], c1[k]]` for `k < 6` (set by
     /// [`Self::set_hessian`]): the gradient's two components then share one vector lane each,
     /// in the same order of summation.
@@ -384,18 +388,25 @@ fn block_move(set: &GroupSet, b: &Block2, y: [f64; 2], g: [f64; 2]) -> ([f64; 2]
         y[0] - (m[0] * g[0] + m[1] * g[1]),
         y[1] - (m[1] * g[0] + m[2] * g[1]),
     ];
+    block_move_from(set, b, y, v)
+}
+
+/// [`block_move`] from the group's unconstrained minimizer `v = y - M^-1 g`: the change of
+/// `F` is `d^T M (y - v) + d^T M d / 2`, since `g = M (y - v)`.
+#[inline]
+fn block_move_from(set: &GroupSet, b: &Block2, y: [f64; 2], v: [f64; 2]) -> ([f64; 2], f64) {
     // A disc's projection without the derivative `GroupSet::project` also returns.
-    let v = if set.kind != SetKind::Disc {
+    let t = if set.kind != SetKind::Disc {
         set.project(v).0
     } else if dot(v, v) <= set.r * set.r {
         v
     } else {
         onto_circle(v, set.r)
     };
-    let d = [v[0] - y[0], v[1] - y[1]];
+    let d = [t[0] - y[0], t[1] - y[1]];
     let m = &b.m;
-    let change =
-        dot(g, d) + 0.5 * (m[0] * d[0] * d[0] + 2.0 * m[1] * d[0] * d[1] + m[2] * d[1] * d[1]);
+    let e = [y[0] - v[0] + 0.5 * d[0], y[1] - v[1] + 0.5 * d[1]];
+    let change = d[0] * (m[0] * e[0] + m[1] * e[1]) + d[1] * (m[1] * e[0] + m[2] * e[1]);
     (d, change)
 }
 
@@ -435,6 +446,7 @@ impl Primal {
             soc_step: vec![0.0; k],
             soc_y: vec![0.0; 2 * n],
             h12: [[0.0; 12]; 12],
+            rz: [[0.0; 12]; 12],
             cols2: vec![[[0.0; 2]; 6]; n],
             wcols2: vec![[[0.0; 2]; 6]; n],
             block: vec![Block2::default(); n],
@@ -496,10 +508,14 @@ impl Primal {
         }
     }
 
-    /// [`Self::sweep`] for six groups on the stack: the gradient is kept whole and updated
-    /// from `H`'s rows (its columns) after each group, so a group's step waits on one 2 x 2
-    /// product of the previous one's instead of a residual's dot products (the sweep is a
-    /// dependency chain: its time is the chain's latency).
+    /// [`Self::sweep`] for six groups on the stack. The sweep is a chain of dependent steps,
+    /// so its time is the chain's latency: the groups' block minimizers `v_i = y_i - M_i^-1
+    /// g_i` are kept whole and updated after group `j`'s move `d` as `v_i -= M_i^-1 H_ij d`
+    /// (the precomputed `rz`; `v_j` itself does not change), so that a group's step waits on
+    /// one multiply-add of the previous one's move: neither a residual's dot products nor a
+    /// 2 x 2 product after the gradient's update (measured against that, interleaved pinned
+    /// pairs of `saturated_calls 40000`: the start phase's p50 ratio 0.875, the whole call's
+    /// 0.956, the same path up to rounding).
     fn sweep6(&mut self, p: &ReferenceProblem, w: &Vec6, sweeps: u32) {
         let mut y = [0.0; 12];
         y.copy_from_slice(&self.y[..12]);
@@ -507,11 +523,13 @@ impl Primal {
             Some((_, wr)) => wr,
             None => p.objective_and_residual_n::<6>(&y, w).1,
         };
-        let mut g = [0.0; 12];
+        let mut v = [0.0; 12];
         for i in 0..6 {
             let h = columns_dot2(&self.cols2[i], &wr);
-            g[2 * i] = h[0] + p.lambda * y[2 * i];
-            g[2 * i + 1] = h[1] + p.lambda * y[2 * i + 1];
+            let g = [h[0] + p.lambda * y[2 * i], h[1] + p.lambda * y[2 * i + 1]];
+            let m = &self.block[i].inv;
+            v[2 * i] = y[2 * i] - (m[0] * g[0] + m[1] * g[1]);
+            v[2 * i + 1] = y[2 * i + 1] - (m[1] * g[0] + m[2] * g[1]);
         }
         // A move counts when it exceeds SWEEP_STOP of the radius: a comparison with the
         // squared threshold per group instead of a division per move.
@@ -524,17 +542,17 @@ impl Primal {
             for i in 0..6 {
                 let set = &p.sets[i];
                 let yi = [y[2 * i], y[2 * i + 1]];
-                let gi = [g[2 * i], g[2 * i + 1]];
-                let (d, change) = block_move(set, &self.block[i], yi, gi);
+                let vi = [v[2 * i], v[2 * i + 1]];
+                let (d, change) = block_move_from(set, &self.block[i], yi, vi);
                 if !(change < 0.0) {
                     continue;
                 }
                 moved |= dot(d, d) > far[i];
                 y[2 * i] = yi[0] + d[0];
                 y[2 * i + 1] = yi[1] + d[1];
-                let (r0, r1) = (&self.h12[2 * i], &self.h12[2 * i + 1]);
+                let (r0, r1) = (&self.rz[2 * i], &self.rz[2 * i + 1]);
                 for c in 0..12 {
-                    g[c] += r0[c] * d[0] + r1[c] * d[1];
+                    v[c] -= r0[c] * d[0] + r1[c] * d[1];
                 }
             }
             if !moved {
@@ -562,6 +580,17 @@ impl Primal {
         for (r, row) in self.h12.iter_mut().enumerate() {
             for (c, x) in row.iter_mut().enumerate() {
                 *x = gram[(r / 2) * n + c / 2][2 * (r % 2) + c % 2];
+            }
+        }
+        for j in 0..6 {
+            for i in (0..6).filter(|&i| i != j) {
+                let m = &self.block[i].inv;
+                let h = gram[i * n + j];
+                // (M_i^-1 H_ij) column a, rows of group i.
+                for a in 0..2 {
+                    self.rz[2 * j + a][2 * i] = m[0] * h[a] + m[1] * h[2 + a];
+                    self.rz[2 * j + a][2 * i + 1] = m[1] * h[a] + m[2] * h[2 + a];
+                }
             }
         }
     }
