@@ -76,7 +76,10 @@
 //! steps; it settles which groups saturate and turns their forces toward the optimum, so
 //! Newton starts near its quadratic region: on the bench's saturated wrenches, 6.5 Newton
 //! steps a call without the sweeps, 3.6 after four. The sweeps stop early when one moves
-//! no group by more than 1e-3 of its radius (a warm start). The system (M1) is formed from
+//! no group by more than 1e-3 of its radius (a warm start). The sweeps are a chain of
+//! dependent steps; each group's unconstrained minimizer `y_i - M_i^-1 grad_i F` is kept
+//! current and updated after every move (`M_i^-1 H_ij`, precomputed), so a step waits on
+//! one multiply-add of the previous one. The system (M1) is formed from
 //! the precomputed `H = A^T W A + lambda I` (`J` is the identity on a free group and one
 //! unit vector on an arc or a line): as `J^T (H J)` from `H`'s rows for six groups (run at
 //! a compiled group count), group pair by group pair from its 2 x 2 blocks otherwise; it is
@@ -182,10 +185,11 @@
 //! [`Realtime::run_phase`]): 44-51 us on the paper's vehicle in quiet runs on an AMD EPYC
 //! VM (the weights of session 6, calibrated on another machine kind, read 58-64 us there:
 //! its wrench-dual and interior-point steps cost more per unit than its primal steps, and
-//! (B1) takes the largest). The budget leaves a margin of 1.06 over the hardest call
-//! measured there (680 units of `omav bench`'s 120,000 calls, reported as
-//! `max_work_used`; 622 before the `L D L^T` factor moved that call's path by rounding; 462
-//! of the certified tests', which assert a quarter in reserve); a call
+//! (B1) takes the largest). The budget leaves a margin of 1.21 over the hardest call
+//! measured there (596 units of `omav bench`'s 120,000 calls, reported as
+//! `max_work_used`; 680 before the sweeps' arithmetic of session 9 and 622 before the
+//! `L D L^T` factor moved that call's path by rounding; 462 of the certified tests', which
+//! assert a quarter in reserve); a call
 //! that would need more returns its best feasible point as `MaxIterations` (none in the
 //! bench, its `budget_capped_calls`, or the tests; `the_work_budget_bounds_every_call` shows
 //! that a small budget binds and stays feasible).
@@ -207,10 +211,11 @@
 //! vehicles about 1% of random calls on the eight-group one with the rate limit, a few in ten
 //! thousand on the paper's vehicle). Cold starts on independent random wrenches far outside
 //! the attainable set take four sweeps (a chain of dependent steps; with the pseudo-inverse and
-//! the output, the start is 0.85-0.96 us, 1.07-1.18 us on an AMD EPYC VM) and about 3.4
-//! Newton steps at 0.38-0.40 us each (0.52-0.54 us there: `omav bench`'s phase table), plus
-//! the certificate: above the 1.5 us target at p50. The Newton systems are factored as
-//! `L D L^T` (no square root on the factor's chain of dependent columns). The wrench dual is
+//! the output, the start is 0.85-0.96 us, 1.04-1.09 us in quiet runs on an AMD EPYC VM) and
+//! about 3.4 Newton steps at 0.38-0.40 us each (0.52-0.54 us there: `omav bench`'s phase
+//! table), plus the certificate: above the 1.5 us target at p50. The Newton systems are
+//! factored as `L D L^T` (no square root on the factor's chain of dependent columns). The
+//! wrench dual is
 //! not the main method
 //! because far outside the attainable set a free group's piece of (D1) is a sliver
 //! (`|q_i| <= lambda r_i`); a variant with the free groups' forces as unknowns beside `n`
