@@ -338,13 +338,16 @@ pub(crate) struct Primal {
     /// groups `i` (zero on group `j`'s own rows), so that group `j`'s move `d` updates every
     /// block minimizer as `v -= rz[2 j] d_0 + rz[2 j + 1] d_1`.
     rz: [[f64; 12]; 12],
+    /// `rz` for other group counts, row-major `2 n x 2 n` (empty for six groups).
+    rz_n: Vec<f64>,
+    /// The block minimizers of [`Self::sweep`] for other group counts (`2 n`).
+    v_sweep: Vec<f64>,
     /// Each group's two columns interleaved, `[c0[k], c1[k]]` for `k < 6` (set by
     /// [`Self::set_hessian`]): the gradient's two components then share one vector lane each,
     /// in the same order of summation.
     cols2: Vec<[[f64; 2]; 6]>,
-    /// Per group: the `W`-scaled interleaved columns, and its diagonal block of the Hessian
-    /// with that block's inverse (the sweeps' data).
-    wcols2: Vec<[[f64; 2]; 6]>,
+    /// Per group: its diagonal block of the Hessian with that block's inverse (the sweeps'
+    /// data).
     block: Vec<Block2>,
     /// For six groups: a point, its `F` and `W (A y - w)`, computed by
     /// [`Self::objective_here`] or given to [`Self::remember`]; the six-group sweeps and a
@@ -370,31 +373,26 @@ impl Block2 {
             inv: [g[3] / det, -g[1] / det, g[0] / det],
         }
     }
+
+    /// Column `a` of `M^-1 G` for a row-major 2 x 2 block `G`.
+    fn inv_times_column(&self, g: [f64; 4], a: usize) -> [f64; 2] {
+        let m = &self.inv;
+        [m[0] * g[a] + m[1] * g[2 + a], m[1] * g[a] + m[2] * g[2 + a]]
+    }
 }
 
-/// One group's move of block coordinate descent, given its gradient `g`: the group's
-/// unconstrained minimizer of `F` with the others fixed, `y_i - M_i^-1 g`, projected onto its
-/// set, as the change `d`, with the change of `F` it makes. `F` is quadratic in `y_i`, so that
-/// change is exactly `g . d + d^T M_i d / 2`; the projection is Euclidean and `M_i` is not a
-/// multiple of `I`, so a projected point can be worse, and then the caller keeps the group
-/// where it is (the sweeps never increase `F`). The caller tests the change with a branch,
-/// not a select: a select put the test on the sweep's chain of dependent steps (measured: the
-/// start's p50 1.05-1.11 us with it, 0.85-0.96 us without, interleaved runs of
-/// `saturated_calls 40000 start` pinned to one core, same path).
+/// One group's move of block coordinate descent, from the group's unconstrained minimizer
+/// of `F` with the others fixed, `v = y_i - M_i^-1 g` (`g` its gradient; the sweeps keep `v`
+/// current): `v` projected onto its set, as the change `d`, with the change of `F` it makes.
+/// `F` is quadratic in `y_i`, so that change is exactly `g . d + d^T M_i d / 2 = d^T M_i (y_i -
+/// v + d / 2)`; the projection is Euclidean and `M_i` is not a multiple of `I`, so a projected
+/// point can be worse, and then the caller keeps the group where it is (the sweeps never
+/// increase `F`). The caller tests the change with a branch, not a select: a select put the
+/// test on the sweep's chain of dependent steps (measured: the start's p50 1.05-1.11 us with
+/// it, 0.85-0.96 us without, interleaved runs of `saturated_calls 40000 start` pinned to one
+/// core, same path).
 #[inline]
-fn block_move(set: &GroupSet, b: &Block2, y: [f64; 2], g: [f64; 2]) -> ([f64; 2], f64) {
-    let m = &b.inv;
-    let v = [
-        y[0] - (m[0] * g[0] + m[1] * g[1]),
-        y[1] - (m[1] * g[0] + m[2] * g[1]),
-    ];
-    block_move_from(set, b, y, v)
-}
-
-/// [`block_move`] from the group's unconstrained minimizer `v = y - M^-1 g`: the change of
-/// `F` is `d^T M (y - v) + d^T M d / 2`, since `g = M (y - v)`.
-#[inline]
-fn block_move_from(set: &GroupSet, b: &Block2, y: [f64; 2], v: [f64; 2]) -> ([f64; 2], f64) {
+fn block_move(set: &GroupSet, b: &Block2, y: [f64; 2], v: [f64; 2]) -> ([f64; 2], f64) {
     // A disc's projection without the derivative `GroupSet::project` also returns.
     let t = if set.kind != SetKind::Disc {
         set.project(v).0
@@ -447,8 +445,9 @@ impl Primal {
             soc_y: vec![0.0; 2 * n],
             h12: [[0.0; 12]; 12],
             rz: [[0.0; 12]; 12],
+            rz_n: if n == 6 { Vec::new() } else { vec![0.0; k * k] },
+            v_sweep: vec![0.0; k],
             cols2: vec![[[0.0; 2]; 6]; n],
-            wcols2: vec![[[0.0; 2]; 6]; n],
             block: vec![Block2::default(); n],
             known: None,
         }
@@ -477,30 +476,46 @@ impl Primal {
 
     /// Block coordinate descent from `self.y` (feasible, stays feasible): up to `sweeps`
     /// passes over the groups, each group's [`block_move`] against the others' current forces;
-    /// stops after a pass that moved no group by more than `SWEEP_STOP` of its radius.
+    /// stops after a pass that moved no group by more than `SWEEP_STOP` of its radius. The
+    /// block minimizers are kept current (see [`Self::sweep6`]; measured on the other test
+    /// vehicles against updating the residual, interleaved pinned pairs of their saturated
+    /// calls: p50 ratio 0.965 on the eight-group vehicle, 0.959 on the quadrotor).
     pub(crate) fn sweep(&mut self, p: &ReferenceProblem, w: &Vec6, sweeps: u32) {
         if p.group_count() == 6 && self.y.len() == 12 {
             return self.sweep6(p, w, sweeps);
         }
         let n = p.group_count();
-        let (_, mut wr) = p.objective_and_residual(&self.y, w);
+        let m = 2 * n;
+        if self.rz_n.len() != m * m || self.v_sweep.len() != m || self.y.len() != m {
+            return;
+        }
+        let (_, wr) = p.objective_and_residual(&self.y, w);
+        // The block minimizers, kept current as in `sweep6`.
+        let (y, v) = (&mut self.y[..m], &mut self.v_sweep[..m]);
+        for i in 0..n {
+            let h = columns_dot2(&self.cols2[i], &wr);
+            let g = [h[0] + p.lambda * y[2 * i], h[1] + p.lambda * y[2 * i + 1]];
+            let b = &self.block[i].inv;
+            v[2 * i] = y[2 * i] - (b[0] * g[0] + b[1] * g[1]);
+            v[2 * i + 1] = y[2 * i + 1] - (b[1] * g[0] + b[2] * g[1]);
+        }
         for _ in 0..sweeps {
             let mut moved = false;
             for i in 0..n {
-                let yi = [self.y[2 * i], self.y[2 * i + 1]];
-                let h = columns_dot2(&self.cols2[i], &wr);
-                let g = [h[0] + p.lambda * yi[0], h[1] + p.lambda * yi[1]];
+                let yi = [y[2 * i], y[2 * i + 1]];
+                let vi = [v[2 * i], v[2 * i + 1]];
                 let set = p.set(i);
-                let (d, change) = block_move(set, &self.block[i], yi, g);
+                let (d, change) = block_move(set, &self.block[i], yi, vi);
                 if !(change < 0.0) {
                     continue;
                 }
                 moved |= dot(d, d) > SWEEP_STOP * SWEEP_STOP * set.r * set.r;
-                for (r, c) in wr.iter_mut().zip(&self.wcols2[i]) {
-                    *r += c[0] * d[0] + c[1] * d[1];
+                y[2 * i] = yi[0] + d[0];
+                y[2 * i + 1] = yi[1] + d[1];
+                let (r0, r1) = self.rz_n[2 * i * m..(2 * i + 2) * m].split_at(m);
+                for ((vc, a), b) in v.iter_mut().zip(r0).zip(r1) {
+                    *vc -= a * d[0] + b * d[1];
                 }
-                self.y[2 * i] = yi[0] + d[0];
-                self.y[2 * i + 1] = yi[1] + d[1];
             }
             if !moved {
                 break;
@@ -543,7 +558,7 @@ impl Primal {
                 let set = &p.sets[i];
                 let yi = [y[2 * i], y[2 * i + 1]];
                 let vi = [v[2 * i], v[2 * i + 1]];
-                let (d, change) = block_move_from(set, &self.block[i], yi, vi);
+                let (d, change) = block_move(set, &self.block[i], yi, vi);
                 if !(change < 0.0) {
                     continue;
                 }
@@ -570,11 +585,22 @@ impl Primal {
         for (i, c) in self.cols2.iter_mut().enumerate().take(n) {
             for k in 0..6 {
                 c[k] = [p.cols[2 * i][k], p.cols[2 * i + 1][k]];
-                self.wcols2[i][k] = [p.w[k] * p.cols[2 * i][k], p.w[k] * p.cols[2 * i + 1][k]];
             }
             self.block[i] = Block2::new(gram[i * n + i]);
         }
         if n != 6 {
+            let m = 2 * n;
+            if self.rz_n.len() == m * m {
+                for j in 0..n {
+                    for i in (0..n).filter(|&i| i != j) {
+                        for a in 0..2 {
+                            let c = self.block[i].inv_times_column(gram[i * n + j], a);
+                            self.rz_n[(2 * j + a) * m + 2 * i] = c[0];
+                            self.rz_n[(2 * j + a) * m + 2 * i + 1] = c[1];
+                        }
+                    }
+                }
+            }
             return;
         }
         for (r, row) in self.h12.iter_mut().enumerate() {
@@ -584,12 +610,10 @@ impl Primal {
         }
         for j in 0..6 {
             for i in (0..6).filter(|&i| i != j) {
-                let m = &self.block[i].inv;
-                let h = gram[i * n + j];
-                // (M_i^-1 H_ij) column a, rows of group i.
                 for a in 0..2 {
-                    self.rz[2 * j + a][2 * i] = m[0] * h[a] + m[1] * h[2 + a];
-                    self.rz[2 * j + a][2 * i + 1] = m[1] * h[a] + m[2] * h[2 + a];
+                    let c = self.block[i].inv_times_column(gram[i * n + j], a);
+                    self.rz[2 * j + a][2 * i] = c[0];
+                    self.rz[2 * j + a][2 * i + 1] = c[1];
                 }
             }
         }
