@@ -334,9 +334,9 @@ pub(crate) struct Primal {
     soc_y: Vec<f64>,
     /// `A^T W A + lambda I` as 12 x 12 rows for six groups (set by [`Self::set_hessian`]).
     h12: [[f64; 12]; 12],
-    /// For the sweeps (six groups): column `2 j + a` holds `M_i^-1 H_ij e_a` over the other
-    /// groups `i` (zero on group `j`'s own rows), so that group `j`'s move `d` updates every
-    /// block minimizer as `v -= rz[2 j] d_0 + rz[2 j + 1] d_1`.
+    /// For the sweeps (six groups): row `2 j + a` holds the columns `M_i^-1 H_ij e_a` of the
+    /// other groups `i` side by side (zero in group `j`'s own entries), so that group `j`'s
+    /// move `d` updates every block minimizer as `v -= rz[2 j] d_0 + rz[2 j + 1] d_1`.
     rz: [[f64; 12]; 12],
     /// `rz` for other group counts, row-major `2 n x 2 n` (empty for six groups).
     rz_n: Vec<f64>,
@@ -372,6 +372,15 @@ impl Block2 {
             m: [g[0], g[1], g[3]],
             inv: [g[3] / det, -g[1] / det, g[0] / det],
         }
+    }
+
+    /// The group's unconstrained minimizer `y - M^-1 g` with the others fixed.
+    fn minimizer(&self, y: [f64; 2], g: [f64; 2]) -> [f64; 2] {
+        let m = &self.inv;
+        [
+            y[0] - (m[0] * g[0] + m[1] * g[1]),
+            y[1] - (m[1] * g[0] + m[2] * g[1]),
+        ]
     }
 
     /// Column `a` of `M^-1 G` for a row-major 2 x 2 block `G`.
@@ -479,7 +488,8 @@ impl Primal {
     /// stops after a pass that moved no group by more than `SWEEP_STOP` of its radius. The
     /// block minimizers are kept current (see [`Self::sweep6`]; measured on the other test
     /// vehicles against updating the residual, interleaved pinned pairs of their saturated
-    /// calls: p50 ratio 0.965 on the eight-group vehicle, 0.959 on the quadrotor).
+    /// calls, `saturated_calls 20000 - allocation/tests/vehicles/<name>.toml`: p50 ratio 0.965
+    /// on the eight-group vehicle, 0.959 on the quadrotor).
     pub(crate) fn sweep(&mut self, p: &ReferenceProblem, w: &Vec6, sweeps: u32) {
         if p.group_count() == 6 && self.y.len() == 12 {
             return self.sweep6(p, w, sweeps);
@@ -494,10 +504,9 @@ impl Primal {
         let (y, v) = (&mut self.y[..m], &mut self.v_sweep[..m]);
         for i in 0..n {
             let h = columns_dot2(&self.cols2[i], &wr);
-            let g = [h[0] + p.lambda * y[2 * i], h[1] + p.lambda * y[2 * i + 1]];
-            let b = &self.block[i].inv;
-            v[2 * i] = y[2 * i] - (b[0] * g[0] + b[1] * g[1]);
-            v[2 * i + 1] = y[2 * i + 1] - (b[1] * g[0] + b[2] * g[1]);
+            let yi = [y[2 * i], y[2 * i + 1]];
+            let g = [h[0] + p.lambda * yi[0], h[1] + p.lambda * yi[1]];
+            [v[2 * i], v[2 * i + 1]] = self.block[i].minimizer(yi, g);
         }
         for _ in 0..sweeps {
             let mut moved = false;
@@ -541,10 +550,9 @@ impl Primal {
         let mut v = [0.0; 12];
         for i in 0..6 {
             let h = columns_dot2(&self.cols2[i], &wr);
-            let g = [h[0] + p.lambda * y[2 * i], h[1] + p.lambda * y[2 * i + 1]];
-            let m = &self.block[i].inv;
-            v[2 * i] = y[2 * i] - (m[0] * g[0] + m[1] * g[1]);
-            v[2 * i + 1] = y[2 * i + 1] - (m[1] * g[0] + m[2] * g[1]);
+            let yi = [y[2 * i], y[2 * i + 1]];
+            let g = [h[0] + p.lambda * yi[0], h[1] + p.lambda * yi[1]];
+            [v[2 * i], v[2 * i + 1]] = self.block[i].minimizer(yi, g);
         }
         // A move counts when it exceeds SWEEP_STOP of the radius: a comparison with the
         // squared threshold per group instead of a division per move.
@@ -588,33 +596,27 @@ impl Primal {
             }
             self.block[i] = Block2::new(gram[i * n + i]);
         }
-        if n != 6 {
-            let m = 2 * n;
-            if self.rz_n.len() == m * m {
-                for j in 0..n {
-                    for i in (0..n).filter(|&i| i != j) {
-                        for a in 0..2 {
-                            let c = self.block[i].inv_times_column(gram[i * n + j], a);
-                            self.rz_n[(2 * j + a) * m + 2 * i] = c[0];
-                            self.rz_n[(2 * j + a) * m + 2 * i + 1] = c[1];
-                        }
+        let m = 2 * n;
+        for j in 0..n {
+            for i in (0..n).filter(|&i| i != j) {
+                for a in 0..2 {
+                    let c = self.block[i].inv_times_column(gram[i * n + j], a);
+                    let row = 2 * j + a;
+                    if n == 6 {
+                        self.rz[row][2 * i..2 * i + 2].copy_from_slice(&c);
+                    } else if let Some(r) = self.rz_n.get_mut(row * m + 2 * i..row * m + 2 * i + 2)
+                    {
+                        r.copy_from_slice(&c);
                     }
                 }
             }
+        }
+        if n != 6 {
             return;
         }
         for (r, row) in self.h12.iter_mut().enumerate() {
             for (c, x) in row.iter_mut().enumerate() {
                 *x = gram[(r / 2) * n + c / 2][2 * (r % 2) + c % 2];
-            }
-        }
-        for j in 0..6 {
-            for i in (0..6).filter(|&i| i != j) {
-                for a in 0..2 {
-                    let c = self.block[i].inv_times_column(gram[i * n + j], a);
-                    self.rz[2 * j + a][2 * i] = c[0];
-                    self.rz[2 * j + a][2 * i + 1] = c[1];
-                }
             }
         }
     }

@@ -11,8 +11,10 @@
 //! sequences are built, whose instructions to subtract). It prints the calls' time
 //! percentiles (noisy: use the bench for timing) and their total iterations (deterministic:
 //! a change in the solver's path shows). A second argument, a phase's name (`start`,
-//! `wrench_dual`, `primal`, `dual_active_set`, `interior_point`), runs that phase alone
-//! instead (`Realtime::run_phase`), to profile it.
+//! `wrench_dual`, `primal`, `dual_active_set`, `interior_point`; `-` for whole calls), runs
+//! that phase alone instead (`Realtime::run_phase`), to profile it. A third, a vehicle TOML
+//! file (e.g. `allocation/tests/vehicles/octo_tilt_rotor.toml`), replays the bench's saturated
+//! sequence for that vehicle instead of the paper's.
 
 // A command-line program: its report goes to stdout.
 #![allow(clippy::print_stdout)]
@@ -28,7 +30,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         Some(a) => a.parse()?,
         None => 40_000,
     };
-    let phase = match std::env::args().nth(2) {
+    let phase = match std::env::args().nth(2).filter(|name| name != "-") {
         Some(name) => Some(
             Phase::ALL
                 .into_iter()
@@ -37,7 +39,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         ),
         None => None,
     };
-    let v = Vehicle::bodie2019();
+    let v = match std::env::args().nth(3) {
+        Some(path) => Vehicle::from_toml_str(&std::fs::read_to_string(path)?)?,
+        None => Vehicle::bodie2019(),
+    };
     // The bench's sequences at its length, so the saturated one is the same calls.
     let saturated = sequences(&v, 40_000.max(calls)).swap_remove(2);
     let settings = AllocatorSettings {
