@@ -142,6 +142,16 @@ fn bench_json_has_the_contract_fields() {
     }
     let rt = rows.iter().find(|r| r["name"] == "realtime").unwrap();
     assert!(rt["worst_objective_gap"].as_f64().unwrap() <= 1e-6);
+    // The clock's own share of a timed call: an empty section, below the cheapest strategy's
+    // median (whose every call holds one).
+    let clock = v["clock_pair_p50_us"].as_f64().expect("clock_pair_p50_us");
+    let pinv_p50 = rows.iter().find(|r| r["name"] == "pinv").unwrap()["p50_us"]
+        .as_f64()
+        .unwrap();
+    assert!(
+        clock >= 0.0 && clock <= pinv_p50,
+        "clock {clock} us, pinv {pinv_p50} us"
+    );
     // The ratio to clarabel on active calls, from the two rows of this run.
     let clarabel = rows.iter().find(|r| r["name"] == "clarabel").unwrap();
     assert_eq!(clarabel["clarabel_ratio_p50_active"].as_f64(), Some(1.0));

@@ -462,10 +462,14 @@ pub fn run(args: &BenchArgs) -> Result<ExitCode> {
             .map(|c| c / r.p50_active_us)
             .filter(|x| x.is_finite() && *x > 0.0);
     }
+    let clock = clock_pair_us();
     let text = if args.json {
-        serde_json::to_string(&serde_json::json!({ "strategies": rows }))?
+        serde_json::to_string(&serde_json::json!({
+            "strategies": rows,
+            "clock_pair_p50_us": clock,
+        }))?
     } else {
-        table(&rows)
+        table(&rows, clock)
     };
     #[allow(clippy::print_stdout)]
     {
@@ -474,7 +478,23 @@ pub fn run(args: &BenchArgs) -> Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-fn table(rows: &[Row]) -> String {
+/// Back-to-back reads of the clock around no work, as each timed call is read.
+const CLOCK_PAIRS: usize = 20_001;
+
+/// The median time of an empty timed section, us: the share of every timed call's figure
+/// that is the clock's own reading (the figures keep it: it is reported, not subtracted).
+fn clock_pair_us() -> f64 {
+    let mut t: Vec<f64> = (0..CLOCK_PAIRS)
+        .map(|_| {
+            let t0 = Instant::now();
+            t0.elapsed().as_secs_f64() * 1e6
+        })
+        .collect();
+    t.sort_by(f64::total_cmp);
+    percentile(&t, 0.5)
+}
+
+fn table(rows: &[Row], clock_pair_us: f64) -> String {
     let mut s = String::new();
     let _ = writeln!(
         s,
@@ -523,6 +543,11 @@ fn table(rows: &[Row]) -> String {
                 .map(|x| format!("{} {x:.1}x", r.name))
         })
         .collect();
+    let _ = writeln!(
+        s,
+        "\neach timed call includes the clock's own reading: an empty timed section takes \
+         {clock_pair_us:.3} us (median)"
+    );
     if !ratios.is_empty() {
         let _ = writeln!(
             s,
