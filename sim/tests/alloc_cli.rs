@@ -27,6 +27,24 @@ fn omav(args: &[&str], stdin: &str) -> (String, bool) {
 }
 
 #[test]
+fn alloc_refuses_a_bad_dt_naming_it() {
+    for dt in ["-1", "-0.004", "nan", "inf"] {
+        let out = Command::new(env!("CARGO_BIN_EXE_omav"))
+            .args(["alloc", "--dt", dt])
+            .stdin(Stdio::null())
+            .output()
+            .expect("omav runs");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "--dt {dt}: {err}");
+        assert!(
+            err.contains("--dt must be a finite number of seconds >= 0"),
+            "--dt {dt}: {err}"
+        );
+        assert!(out.stdout.is_empty(), "--dt {dt}");
+    }
+}
+
+#[test]
 fn alloc_answers_every_line_in_order() {
     let input = concat!(
         "{\"force\":[0,0,46.5975],\"torque\":[0,0,0]}\n",

@@ -194,16 +194,18 @@ fn unreadable_files_and_bad_arguments_fail_with_a_message() {
     }
     let ok = dir.join("ok.pcd");
     write(&ok, plane(0.0, false), Some(PcdEncoding::Binary), None);
-    for args in [
-        ["--axis-direction", "0,0,0"],
-        ["--radius", "-1"],
-        ["--axis-origin", "1,2"],
+    // Each refusal names what is wrong (a negative radius reaches the check, not the parser).
+    for (args, needle) in [
+        (["--axis-direction", "0,0,0"], "direction is zero"),
+        (["--radius", "-1"], "radius_m = -1"),
+        (["--axis-origin", "1,2"], "--axis-origin"),
     ] {
         let mut a = vec!["fit-plane", ok.to_str().unwrap()];
         a.extend(args);
         let out = omav(&a);
         assert!(!out.status.success(), "{args:?}");
-        assert!(!out.stderr.is_empty());
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains(needle), "{args:?}: {err}");
     }
     std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -19,8 +19,9 @@ pub struct AllocArgs {
     #[arg(long)]
     config: Option<PathBuf>,
     /// Seconds between consecutive lines, for the tilt-rate limit; 0 makes every line
-    /// independent (default: the vehicle's control period).
-    #[arg(long)]
+    /// independent (default: the vehicle's control period). A negative value is read as one
+    /// (and refused with its own message), not as an unknown flag.
+    #[arg(long, allow_negative_numbers = true)]
     dt: Option<f64>,
 }
 

@@ -13,8 +13,9 @@ use serde_json::json;
 pub struct FitPlaneArgs {
     /// Point cloud: PCD (ascii, binary, binary_compressed) or PLY (ascii, binary).
     file: PathBuf,
-    /// Radius of the selection cylinder around the axis, m.
-    #[arg(long, default_value_t = PlaneFitConfig::default().radius_m)]
+    /// Radius of the selection cylinder around the axis, m (a negative value is read as one,
+    /// and refused with its own message, not as an unknown flag).
+    #[arg(long, allow_negative_numbers = true, default_value_t = PlaneFitConfig::default().radius_m)]
     radius: f64,
     /// A point of the tool axis in the file's frame, m.
     #[arg(long, value_parser = parse_vec3, allow_hyphen_values = true, default_value = "0,0,0")]
