@@ -336,6 +336,11 @@ fn default_log_rate() -> f64 {
     100.0
 }
 
+/// The most rows a run's log may hold: `duration_s` times the log rate (at most the physics
+/// rate). A million rows of the runner's 64 columns are about 0.5 GB, held in memory until
+/// the run writes them; a longer run must log more sparsely.
+pub const MAX_LOG_ROWS: f64 = 1e6;
+
 impl Scenario {
     /// Parses and validates a scenario; `file` names it in errors.
     ///
@@ -422,6 +427,18 @@ impl Scenario {
                 format!(
                     "must be finite and at least the control rate ({} Hz)",
                     self.vehicle.control_rate_hz
+                ),
+            ));
+        }
+        let rows = self.duration_s * self.log_rate_hz.min(p.rate_hz);
+        if rows > MAX_LOG_ROWS {
+            return Err(self.invalid(
+                "duration_s",
+                format!(
+                    "{} s logged at {} Hz is {rows:.3e} log rows, more than the {MAX_LOG_ROWS:.0} \
+                     a run holds: shorten duration_s or lower log_rate_hz",
+                    self.duration_s,
+                    self.log_rate_hz.min(p.rate_hz)
                 ),
             ));
         }
@@ -737,6 +754,20 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("duration_s"), "{e}");
+        // A run whose log would not fit in memory is refused before it starts (it aborted
+        // allocating 800 TB), and the same length logged sparsely enough is accepted.
+        let e = Scenario::from_toml_str(&ok.replace("1.0", "1e12"), "t.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("duration_s") && e.contains("log_rate_hz"), "{e}");
+        let long = ok
+            .replace("1.0", "20000.0")
+            .replace("[task]", "log_rate_hz = 10.0\n[task]");
+        Scenario::from_toml_str(&long, "t.toml").unwrap();
+        let e = Scenario::from_toml_str(&long.replace("10.0", "100.0"), "t.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("2.000e6 log rows"), "{e}");
         let bad_fault = format!(
             "{ok}[[faults]]\ntime_s = 1.0\nfault = {{ kind = \"group_failed\", arm = 9 }}\n"
         );
