@@ -61,7 +61,9 @@ pub mod vehicle;
 pub use dynamics::{RigidBody, Wrench};
 pub use error::ModelError;
 pub use geometry::Effectiveness;
-pub use vehicle::{AllocationConfig, Arm, BODIE2019_TOML, Camera, Rotor, Tool, Vehicle};
+pub use vehicle::{
+    AllocationConfig, Arm, BODIE2019_TOML, Camera, MAX_CAMERA_PIXELS, Rotor, Tool, Vehicle,
+};
 
 /// Re-export of the linear algebra crate, so users name the same versions of its types.
 pub use nalgebra;

@@ -259,6 +259,11 @@ impl Default for Tool {
     }
 }
 
+/// The most pixels a camera frame may have (2048 x 2048): a simulated frame holds a ray per
+/// pixel, so the limit keeps a mistyped resolution from exhausting memory; real time-of-flight
+/// sensors have at most about one megapixel.
+pub const MAX_CAMERA_PIXELS: u32 = 1 << 22;
+
 /// The ToF camera: pose on the tool frame and a pinhole image model.
 ///
 /// The camera frame `c` has `z_c` along the optical axis, `x_c` to the right of the image and
@@ -505,6 +510,12 @@ impl Vehicle {
         }
         positive("camera.width_px", f64::from(c.width_px))?;
         positive("camera.height_px", f64::from(c.height_px))?;
+        in_range(
+            "camera.width_px * camera.height_px",
+            f64::from(c.width_px) * f64::from(c.height_px),
+            1.0,
+            f64::from(MAX_CAMERA_PIXELS),
+        )?;
         open_range(
             "camera.fov_horizontal_rad",
             c.fov_horizontal_rad,

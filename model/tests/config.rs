@@ -172,6 +172,22 @@ fn bad_values_are_named() {
         |v| v.camera.fov_horizontal_rad = 4.0,
         "camera.fov_horizontal_rad",
     );
+    // A resolution past what a frame's rays can hold in memory (it panicked the simulated
+    // camera with a capacity overflow).
+    rejects(
+        |v| {
+            v.camera.width_px = 4_000_000_000;
+            v.camera.height_px = 4_000_000_000;
+        },
+        "camera.width_px * camera.height_px",
+    );
+    rejects(
+        |v| {
+            v.camera.width_px = 4096;
+            v.camera.height_px = 1025;
+        },
+        "camera.width_px * camera.height_px",
+    );
     rejects(
         |v| v.allocation.wrench_weights[4] = 0.0,
         "allocation.wrench_weights[4]",
