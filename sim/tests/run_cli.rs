@@ -121,6 +121,23 @@ fn failing_assertion_exits_1_and_bad_file_exits_2() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("strat"), "the error must name the key: {err}");
 
+    // A bad vehicle override: named once (the scenario's error carries the model's as its
+    // cause too, and the report printed it twice).
+    let bad_vehicle = dir.join("bad_vehicle.toml");
+    std::fs::write(
+        &bad_vehicle,
+        "name = \"bad\"\nduration_s = 1.0\n[vehicle]\nmass_kg = -2.0\n[task]\nkind = \"hold\"\n",
+    )
+    .unwrap();
+    let out = omav().args(["run"]).arg(&bad_vehicle).output().unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(
+        err.matches("mass_kg: must be > 0, got -2").count(),
+        1,
+        "{err}"
+    );
+
     let out = omav().args(["run", "no-such-scenario"]).output().unwrap();
     assert_eq!(out.status.code(), Some(2));
 }

@@ -51,6 +51,21 @@ pub(crate) fn load_vehicle(config: Option<&PathBuf>) -> Result<Vehicle> {
     }
 }
 
+/// The error and each of its causes once: the libraries' errors name their cause in their own
+/// message (so that each reads whole alone) and also return it as `source()`, which anyhow's
+/// chain (`{:#}`) would print a second time.
+fn report(e: &anyhow::Error) -> String {
+    let mut message = e.to_string();
+    for cause in e.chain().skip(1) {
+        let cause = cause.to_string();
+        if !message.contains(&cause) {
+            message.push_str(": ");
+            message.push_str(&cause);
+        }
+    }
+    message
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
@@ -66,7 +81,7 @@ fn main() -> ExitCode {
         Err(e) => {
             #[allow(clippy::print_stderr)]
             {
-                eprintln!("omav: {e:#}");
+                eprintln!("omav: {}", report(&e));
             }
             ExitCode::from(2)
         }
