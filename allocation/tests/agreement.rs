@@ -83,7 +83,7 @@ fn compare(
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(200))]
+    #![proptest_config(proptest_config(200))]
 
     #[test]
     fn feasible_wrenches_are_reproduced(

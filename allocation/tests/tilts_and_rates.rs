@@ -10,7 +10,7 @@ use omav_model::Vehicle;
 use proptest::prelude::*;
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(40))]
+    #![proptest_config(proptest_config(40))]
 
     #[test]
     fn rate_limit_holds_over_consecutive_calls(

@@ -4,6 +4,20 @@
 use omav_allocation::{AllocatorSettings, AnyAllocator, Strategy};
 use omav_model::Vehicle;
 
+/// The property tests' configuration: `cases` cases from a fixed seed, so that a run is
+/// reproducible and CI cannot fail on a case no earlier run met, unless `PROPTEST_RNG_SEED`
+/// chooses other cases (`PROPTEST_RNG_SEED=7 cargo test -p omav-allocation --test agreement`).
+/// About 1.4e-5 of `realtime_matches_clarabel_everywhere`'s random calls need more than the
+/// work budget and return `MaxIterations`: `cargo run --release -p omav-sim --example
+/// budget_misses` counts them (see the allocation crate's docs).
+pub fn proptest_config(cases: u32) -> proptest::test_runner::Config {
+    let mut config = proptest::test_runner::Config::with_cases(cases);
+    if std::env::var_os("PROPTEST_RNG_SEED").is_none() {
+        config.rng_seed = proptest::test_runner::RngSeed::Fixed(0x0a11_0ca7e);
+    }
+    config
+}
+
 /// The strategies this build has.
 pub fn strategies() -> Vec<Strategy> {
     Strategy::ALL

@@ -1,0 +1,91 @@
+//! Counts the calls `realtime` does not certify within its work budget, on the random calls of
+//! the allocation crate's agreement test (`realtime_matches_clarabel_everywhere`): a wrench
+//! direction uniform in the cube, force scale 5, 30, 100 or 1000 N around hover (torques a
+//! tenth of it, N m), previous tilts uniform in [-3, 3] rad, and `dt` 0, 4 ms or 50 ms, on
+//! the paper's vehicle. For each call that ends otherwise than `Solved` or `Saturated` it
+//! prints its status, the work it used, its signed objective gap against Clarabel on the same
+//! call and its constraint violation.
+//!
+//! ```text
+//! cargo run --release -p omav-sim --example budget_misses -- 2000000 [budget]
+//! ```
+//!
+//! The first argument is the number of calls (default 200,000), the second a work budget in
+//! units (default 0: the allocator's own, `Realtime::work_budget`). Deterministic: the same
+//! arguments give the same calls.
+
+// A command-line program: its report goes to stdout.
+#![allow(clippy::print_stdout)]
+
+use omav_allocation::{Allocator, AllocatorSettings, Status, Strategy};
+use omav_model::Vehicle;
+use omav_sim::rng::Rng;
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let mut args = std::env::args().skip(1);
+    let calls: usize = args.next().map_or(Ok(200_000), |a| a.parse())?;
+    let budget: u32 = args.next().map_or(Ok(0), |a| a.parse())?;
+    let v = Vehicle::bodie2019();
+    let dts = [0.0, 0.004, 0.05];
+    let settings = |dt_s: f64, work_budget: u32| AllocatorSettings {
+        dt_s,
+        work_budget,
+        ..AllocatorSettings::default()
+    };
+    let mut allocators = dts
+        .iter()
+        .map(|&dt| Strategy::Realtime.build(&v, &settings(dt, budget)))
+        .collect::<Result<Vec<_>, _>>()?;
+    let mut references = dts
+        .iter()
+        .map(|&dt| Strategy::Clarabel.build(&v, &settings(dt, 0)))
+        .collect::<Result<Vec<_>, _>>()?;
+    let mut out = allocators[0].new_output();
+    let mut out_ref = references[0].new_output();
+    let mut rng = Rng::new(0x00b0_d9e7);
+    let (mut missed, mut over_gap, mut iterations, mut most_units) = (0usize, 0usize, 0u64, 0u32);
+    let mut worst_gap = f64::NEG_INFINITY;
+    for k in 0..calls {
+        let dir: Vec<f64> = (0..6).map(|_| rng.uniform_in(-1.0, 1.0)).collect();
+        let scale = [5.0, 30.0, 100.0, 1000.0][(rng.next_u64() % 4) as usize];
+        let tilts: Vec<f64> = (0..6).map(|_| rng.uniform_in(-3.0, 3.0)).collect();
+        let d = (rng.next_u64() % 3) as usize;
+        let w = [
+            dir[0] * scale,
+            dir[1] * scale,
+            46.6 + dir[2] * scale,
+            0.1 * dir[3] * scale,
+            0.1 * dir[4] * scale,
+            0.1 * dir[5] * scale,
+        ];
+        let rt = &mut allocators[d];
+        rt.reset(&tilts)?;
+        let info = rt.allocate(&w, &mut out);
+        iterations += u64::from(info.iterations);
+        let units = rt.work_used().unwrap_or(0);
+        most_units = most_units.max(units);
+        if matches!(info.status, Status::Solved | Status::Saturated) {
+            continue;
+        }
+        missed += 1;
+        let reference = &mut references[d];
+        reference.reset(&tilts)?;
+        reference.allocate(&w, &mut out_ref);
+        let f = rt.problem().objective(&out.group_forces_n, &w);
+        let f_ref = reference.problem().objective(&out_ref.group_forces_n, &w);
+        let gap = (f - f_ref) / f_ref;
+        worst_gap = worst_gap.max(gap);
+        over_gap += usize::from(gap > 1e-6);
+        let violation = rt.problem().constraint_violation(&out.group_forces_n);
+        println!(
+            "call {k}: {:?} after {} steps, {units} units, dt {} s, gap {gap:.3e}, violation {violation:.1e} N",
+            info.status, info.iterations, dts[d]
+        );
+    }
+    println!(
+        "{calls} calls: {missed} not certified ({over_gap} of them with a gap over 1e-6, the \
+         largest {worst_gap:.3e}); {iterations} steps in all; the most units one call used \
+         {most_units}"
+    );
+    Ok(())
+}
