@@ -192,7 +192,12 @@
 //! assert a quarter in reserve); a call
 //! that would need more returns its best feasible point as `MaxIterations` (none in the
 //! bench, its `budget_capped_calls`, or the tests; `the_work_budget_bounds_every_call` shows
-//! that a small budget binds and stays feasible).
+//! that a small budget binds and stays feasible). Rarer calls do need more: 22 of 2,000,000
+//! random calls of the agreement test's distribution (all directions, 5 to 1000 N, random
+//! previous tilts, with and without the rate limit) used up to 719 units and ended
+//! uncertified, 3 of them more than 1e-6 above Clarabel's objective (at most 1.2e-3); a
+//! budget of 1,000 units certifies them all (the most used, 919), at about 56 us for (B1)
+//! (`cargo run --release -p omav-sim --example budget_misses -- 2000000 [budget]`).
 //!
 //! **Why this method.** The dual methods we tried first converge slowly or cycle when many
 //! groups saturate: the dual of the wrench (one variable per wrench component) is nearly

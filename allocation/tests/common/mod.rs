@@ -7,9 +7,9 @@ use omav_model::Vehicle;
 /// The property tests' configuration: `cases` cases from a fixed seed, so that a run is
 /// reproducible and CI cannot fail on a case no earlier run met, unless `PROPTEST_RNG_SEED`
 /// chooses other cases (`PROPTEST_RNG_SEED=7 cargo test -p omav-allocation --test agreement`).
-/// About 1.4e-5 of `realtime_matches_clarabel_everywhere`'s random calls need more than the
+/// About 1.1e-5 of `realtime_matches_clarabel_everywhere`'s random calls need more than the
 /// work budget and return `MaxIterations`: `cargo run --release -p omav-sim --example
-/// budget_misses` counts them (see the allocation crate's docs).
+/// budget_misses` counts them (see the allocation crate's docs on the work budget).
 pub fn proptest_config(cases: u32) -> proptest::test_runner::Config {
     let mut config = proptest::test_runner::Config::with_cases(cases);
     if std::env::var_os("PROPTEST_RNG_SEED").is_none() {
