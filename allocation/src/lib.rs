@@ -196,8 +196,10 @@
 //! random calls of the agreement test's distribution (all directions, 5 to 1000 N, random
 //! previous tilts, with and without the rate limit) used up to 719 units and ended
 //! uncertified, 3 of them more than 1e-6 above Clarabel's objective (at most 1.2e-3); a
-//! budget of 1,000 units certifies them all (the most used, 919), at about 56 us for (B1)
-//! (`cargo run --release -p omav-sim --example budget_misses -- 2000000 [budget]`).
+//! budget of 1,000 units certifies them all (the most used, 919; `cargo run --release -p
+//! omav-sim --example budget_misses -- 2000000 [budget]`), but (B1) would then read about
+//! 56 us: `omav bench`'s fixed costs, 3.6 us, plus 1,000 units at its costliest unit, 0.0525
+//! us, both from its phase table.
 //!
 //! **Why this method.** The dual methods we tried first converge slowly or cycle when many
 //! groups saturate: the dual of the wrench (one variable per wrench component) is nearly

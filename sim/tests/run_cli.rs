@@ -16,6 +16,16 @@ fn temp(name: &str) -> PathBuf {
     d
 }
 
+/// Writes `text` as `dir/name`, runs it, expects the config-error exit (2) and returns stderr.
+fn refused(dir: &std::path::Path, name: &str, text: &str) -> String {
+    let file = dir.join(name);
+    std::fs::write(&file, text).unwrap();
+    let out = omav().args(["run"]).arg(&file).output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert_eq!(out.status.code(), Some(2), "{name}: {err}");
+    err
+}
+
 #[test]
 fn list_names_the_paper_experiments() {
     let out = omav().arg("list").output().unwrap();
@@ -110,28 +120,20 @@ fn failing_assertion_exits_1_and_bad_file_exits_2() {
     .unwrap();
     assert_eq!(m["passed"], false);
 
-    let bad = dir.join("bad.toml");
-    std::fs::write(
-        &bad,
+    let err = refused(
+        &dir,
+        "bad.toml",
         "name = \"bad\"\nduration_s = 1.0\nstrat = \"x\"\n[task]\nkind = \"hold\"\n",
-    )
-    .unwrap();
-    let out = omav().args(["run"]).arg(&bad).output().unwrap();
-    assert_eq!(out.status.code(), Some(2));
-    let err = String::from_utf8_lossy(&out.stderr);
+    );
     assert!(err.contains("strat"), "the error must name the key: {err}");
 
     // A bad vehicle override: named once (the scenario's error carries the model's as its
     // cause too, and the report printed it twice).
-    let bad_vehicle = dir.join("bad_vehicle.toml");
-    std::fs::write(
-        &bad_vehicle,
+    let err = refused(
+        &dir,
+        "bad_vehicle.toml",
         "name = \"bad\"\nduration_s = 1.0\n[vehicle]\nmass_kg = -2.0\n[task]\nkind = \"hold\"\n",
-    )
-    .unwrap();
-    let out = omav().args(["run"]).arg(&bad_vehicle).output().unwrap();
-    assert_eq!(out.status.code(), Some(2));
-    let err = String::from_utf8_lossy(&out.stderr);
+    );
     assert_eq!(
         err.matches("mass_kg: must be > 0, got -2").count(),
         1,
