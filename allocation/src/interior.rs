@@ -424,7 +424,7 @@ impl Interior {
             let (f, wr) = p.objective_and_residual(&self.y, w);
             self.residuals::<NG>(p, &wr);
             let (comp, m) = self.complementarity::<NG>(p);
-            let tol = tol_abs + tol_rel * f.abs();
+            let tol = p.tolerance(tol_abs, tol_rel, f, &wr, w);
             if comp <= 0.5 * tol && self.gap_bound(p, g_blocks, tol) <= tol {
                 return (true, it);
             }

@@ -84,7 +84,8 @@ pub(crate) struct Limits {
 /// Result of a run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub(crate) enum PrimalOutcome {
-    /// The bound (M2) is below the tolerance at a KKT-tight point: certified.
+    /// The bound (M2) is below the tolerance at a KKT-tight point, or at one whose last Newton
+    /// step moved F at its rounding level only: certified.
     Certified,
     /// The restricted problem is solved and no multiplier is negative: KKT to tolerance.
     Optimal,
@@ -826,6 +827,8 @@ impl Primal {
         let mut ratio;
         // The current point was reached by an accepted Newton step.
         let mut after_step = false;
+        // The one step past a solved restricted problem was taken (see `polish` below).
+        let mut polished = false;
         loop {
             let scale = self.gradients::<NG>(p, &wr);
             // Variables per group (their J columns) and the reduced gradient `-J^T grad F`.
@@ -866,12 +869,16 @@ impl Primal {
                     }
                 }
             }
-            let tol = tol_abs + tol_rel * f.abs();
+            let tol = p.tolerance(tol_abs, tol_rel, f, &wr, w);
             let reduced = max_abs(&self.rhs[..k]);
             let kkt_tight = reduced <= KKT_REL * scale;
             ratio = reduced / scale.max(1e-300);
-            if kkt_tight && after_step && self.gap_bound_n::<NG>(p, g_blocks, tol) <= tol {
-                return (PrimalOutcome::Certified, iterations);
+            let mut bound_failed = false;
+            if kkt_tight && after_step {
+                if self.gap_bound_n::<NG>(p, g_blocks, tol) <= tol {
+                    return (PrimalOutcome::Certified, iterations);
+                }
+                bound_failed = true;
             }
             after_step = false;
             let mut dec = 0.0;
@@ -943,9 +950,25 @@ impl Primal {
                 iterations += 1;
                 continue;
             }
-            if solved {
+            // Solved, but the bound (M2) does not certify the point: (M2) divides the reduced
+            // gradient's part outside the wrench map's range by lambda, and a decrement below
+            // F's rounding (which the line search cannot judge) leaves enough of it. One full
+            // Newton step more, taken if F does not rise beyond its rounding, brings it to the
+            // rounding level (measured on 2,000,000 random calls: the calls that needed a
+            // fallback after the primal method 5,728 -> 1,236).
+            let polish = solved
+                && !polished
+                && k > 0
+                && (bound_failed || {
+                    if self.gap_bound_n::<NG>(p, g_blocks, tol) <= tol {
+                        return (PrimalOutcome::Certified, iterations);
+                    }
+                    true
+                });
+            if solved && !polish {
                 return (PrimalOutcome::Optimal, iterations);
             }
+            polished |= polish;
             if iterations >= max_it {
                 return (PrimalOutcome::Capped, iterations);
             }
@@ -1058,6 +1081,9 @@ impl Primal {
             }
             // A constraint blocks the step: first try the whole step projected onto the sets
             // (it may settle several groups at once); it must decrease F like a Newton step.
+            if polish && alpha_max < 1.0 {
+                return (PrimalOutcome::Optimal, iterations);
+            }
             if alpha_max < 1.0 {
                 self.retract::<NG>(p, 1.0);
                 p.project_all(&mut self.y_try);
@@ -1094,7 +1120,9 @@ impl Primal {
                     ft = fs;
                     wt = ws;
                 }
-                if ft <= f - 1e-4 * alpha * dec {
+                if ft <= f - 1e-4 * alpha * dec
+                    || (polish && ft <= f + 16.0 * f64::EPSILON * f.abs())
+                {
                     after_step = true;
                     // A decrease at the rounding level of F: Newton has reached the floor.
                     stalled = f - ft <= 16.0 * f64::EPSILON * f.abs();

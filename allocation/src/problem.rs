@@ -24,6 +24,12 @@ use omav_model::math::{sin_cos, sqrt};
 /// Force below which a group's direction is treated as undefined: its tilt stays put, N.
 pub const FORCE_EPSILON_N: f64 = 1e-6;
 
+/// Units in the last place of a certificate's rounding allowance (see
+/// [`ReferenceProblem::tolerance`]).
+const ROUNDING_ULPS: f64 = 4.0;
+/// The rounding allowance's cap, relative to the objective.
+const ROUNDING_CAP: f64 = 1e-9;
+
 /// Shape of a group's feasible set in one step.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum SetKind {
@@ -418,6 +424,9 @@ pub struct ReferenceProblem {
     pub(crate) sets: Vec<GroupSet>,
     prev_tilt: Vec<f64>,
     prev_dir: Vec<[f64; 2]>,
+    /// `reach_k = sum_j |A_kj| f_max(j)`, N or N m: the largest magnitude `(A y)_k` can take
+    /// over the sets, the scale of the residual's rounding (see [`Self::tolerance`]).
+    reach: Vec6,
     /// Bumped on every reconfiguration, so strategies refresh their factorizations.
     pub(crate) revision: u64,
     /// The revision `sets` were computed for when `dt = 0` (they depend on the configuration
@@ -548,6 +557,7 @@ impl ReferenceProblem {
             sets: vec![GroupSet::zero(); n],
             prev_tilt: vec![0.0; n],
             prev_dir: vec![[0.0, 1.0]; n],
+            reach: [0.0; 6],
             revision: 0,
             sets_revision: u64::MAX,
         };
@@ -616,6 +626,14 @@ impl ReferenceProblem {
             } else {
                 self.cols[2 * i] = lat;
                 self.cols[2 * i + 1] = vert;
+            }
+        }
+        self.reach = [0.0; 6];
+        for (g, pair) in self.groups.iter().zip(self.cols.chunks_exact(2)) {
+            for c in pair {
+                for k in 0..6 {
+                    self.reach[k] += c[k].abs() * g.r;
+                }
             }
         }
         // S = A A^T + lambda W^-1; P = A^T S^-1.
@@ -888,6 +906,24 @@ impl ReferenceProblem {
     #[must_use]
     pub fn objective_solver(&self, y: &[f64], w: &Vec6) -> f64 {
         self.objective_and_residual(y, w).0
+    }
+
+    /// The gap a certificate must reach at a point with objective `f` and weighted residual
+    /// `wr = W (A y - w)`: `tol_abs + tol_rel |f|` plus the rounding of `F` itself there. The
+    /// residual `A y - w` is rounded to about `eps (|w_k| + reach_k)` in each component and `F`
+    /// moves by `wr . dr`, so no evaluation of a gap is exact below
+    /// `eps sum_k |wr_k| (|w_k| + reach_k)`; the allowance is 4 of those, capped at `1e-9 |f|`,
+    /// so a certificate bounds `F - F*` by `tol_abs + (tol_rel + 1e-9) |f|` whatever it reads.
+    /// (A gap tolerance below `F`'s own rounding let calls whose points were optimal to the
+    /// last digits spend the whole work budget without certifying them.)
+    #[inline]
+    pub(crate) fn tolerance(&self, tol_abs: f64, tol_rel: f64, f: f64, wr: &Vec6, w: &Vec6) -> f64 {
+        let mut s = 0.0;
+        for k in 0..6 {
+            s += wr[k].abs() * (w[k].abs() + self.reach[k]);
+        }
+        let rounding = (ROUNDING_ULPS * f64::EPSILON * s).min(ROUNDING_CAP * f.abs());
+        tol_abs + tol_rel * f.abs() + rounding
     }
 
     /// [`Self::objective_solver`] and the weighted residual `W (A y - w)` (the gradients'

@@ -31,7 +31,8 @@ use alloc::vec::Vec;
 use omav_model::Vehicle;
 use omav_model::math::sqrt;
 
-/// Primal steps that polish a point the dual fallback certified.
+/// Primal steps that polish a point the dual fallback certified, or that certify the wrench
+/// dual's uncertified point (each at most once a call).
 const PRIMAL_POLISH: u32 = 4;
 
 /// Block coordinate descent sweeps over the groups before the primal method, from its start
@@ -315,7 +316,7 @@ impl Phase {
 
 impl Realtime {
     /// How many steps of `phase` one call can take at most: the wrench dual's cap (it runs
-    /// once), the primal method's and its polish's, the dual active set's two runs (the
+    /// once), the primal method's and its two polishes', the dual active set's two runs (the
     /// fallback and the polish) and the interior point's (its loose and tight runs share
     /// one). They sum to [`Realtime::iteration_cap`]; [`Phase::Start`] happens once (0 steps).
     #[must_use]
@@ -323,7 +324,7 @@ impl Realtime {
         match phase {
             Phase::Start => 0,
             Phase::WrenchDual => WRENCH_DUAL_ITERATIONS,
-            Phase::Primal => self.primal_iterations + PRIMAL_POLISH,
+            Phase::Primal => self.primal_iterations + 2 * PRIMAL_POLISH,
             Phase::DualActiveSet => self.max_iterations + self.polish_iterations,
             Phase::InteriorPoint => self.interior_iterations,
         }
@@ -452,7 +453,7 @@ impl Realtime {
     /// The most iterations one call can take (every phase capped): wrench-dual Newton steps,
     /// primal Newton steps, dual Newton steps of the fallback, interior-point iterations (one
     /// cap for its loose and tight runs together) and the polishes, `8 + 4 n + 8 +
-    /// max_iterations + 30 + 10 + 4` for `n` groups (the start's sweeps are not iterations).
+    /// max_iterations + 30 + 10 + 2 * 4` for `n` groups (the start's sweeps are not iterations).
     /// [`AllocationInfo::iterations`] never exceeds it.
     #[must_use]
     pub fn iteration_cap(&self) -> u32 {
@@ -461,7 +462,7 @@ impl Realtime {
             + self.max_iterations
             + self.interior_iterations
             + self.polish_iterations
-            + PRIMAL_POLISH
+            + 2 * PRIMAL_POLISH
     }
 
     fn refresh(&mut self) {
@@ -639,7 +640,7 @@ impl Realtime {
 
     /// Projects `y(mu)` onto the restricted sets (each group's disc: `y(mu)` already lies on
     /// its mode's line or at the apex) into `y_proj`; returns its objective `F`.
-    fn certify(&mut self, w: &Vec6) -> f64 {
+    fn certify(&mut self, w: &Vec6) -> (f64, Vec6) {
         for i in 0..self.problem.group_count() {
             let (a, b) = (self.y[2 * i], self.y[2 * i + 1]);
             let r = self.problem.set(i).r;
@@ -648,15 +649,22 @@ impl Realtime {
             self.y_proj[2 * i] = a * s;
             self.y_proj[2 * i + 1] = b * s;
         }
-        self.problem.objective_solver(&self.y_proj, w)
+        self.problem.objective_and_residual(&self.y_proj, w)
     }
 
-    fn gap_met(&self, f: f64, d: f64) -> bool {
-        f - d <= self.tol_abs + self.tol_rel * f.abs()
+    /// The gap `F - d` is within the call's tolerance at `(F, W (A y - w))`.
+    fn gap_met(&self, (f, wr): (f64, Vec6), d: f64, w: &Vec6) -> bool {
+        f - d
+            <= self
+                .problem
+                .tolerance(self.tol_abs, self.tol_rel, f, &wr, w)
     }
 
-    fn gap_met_loose(&self, f: f64, d: f64) -> bool {
-        f - d <= self.tol_abs + LOOSE_GAP_REL * f.abs()
+    fn gap_met_loose(&self, (f, wr): (f64, Vec6), d: f64, w: &Vec6) -> bool {
+        f - d
+            <= self
+                .problem
+                .tolerance(self.tol_abs, LOOSE_GAP_REL, f, &wr, w)
     }
 
     /// Projected Newton on the disc multipliers of the restricted problem from `self.mu`
@@ -667,7 +675,7 @@ impl Realtime {
         let mut iterations = 0;
         loop {
             let f = self.certify(w);
-            if self.gap_met(f, e.d) {
+            if self.gap_met(f, e.d, w) {
                 return (Outcome::Converged, iterations, e);
             }
             if iterations >= max_it {
@@ -770,7 +778,7 @@ impl Realtime {
             }
             if !accepted {
                 let f = self.certify(w);
-                let outcome = if self.gap_met_loose(f, e.d) {
+                let outcome = if self.gap_met_loose(f, e.d, w) {
                     Outcome::Converged
                 } else {
                     Outcome::Stalled
@@ -925,17 +933,48 @@ impl Realtime {
             self.have_prev = true;
             return (Status::Solved, iterations, Certificate::DualGap);
         }
-        if outcome == PrimalOutcome::Capped && it < primal_cap && wd_first_free {
-            // The primal method crawled (its stall rule: an optimum resting on lambda that the
-            // trigger above missed): the wrench dual from its point, before the other fallbacks
-            // (measured on the bench, three runs each way, interleaved: p99.9 18.6-18.9 ->
-            // 15.1-15.3 us, p99 on active calls 8.1-8.3 -> 7.5-7.7 us, the eight-group
-            // vehicle's 20.3-22.5 -> 17.7-18.7 us; handing over after 3 slow steps instead of
-            // 5 cut more steps but made the hardest call 22 -> 37 us).
+        if outcome == PrimalOutcome::Capped && wd_first_free {
+            // The primal method crawled (its stall rule, or its cap: an optimum resting on
+            // lambda that the trigger above missed): the wrench dual from its point, before the
+            // other fallbacks (measured on the bench, three runs each way, interleaved: p99.9
+            // 18.6-18.9 -> 15.1-15.3 us, p99 on active calls 8.1-8.3 -> 7.5-7.7 us, the
+            // eight-group vehicle's 20.3-22.5 -> 17.7-18.7 us; handing over after 3 slow steps
+            // instead of 5 cut more steps but made the hardest call 22 -> 37 us). After the
+            // cap too: on 2,000,000 random calls (`budget_misses`) 128 of the 143 that crawled
+            // to the cap certified there, where they had spent the rest of the budget on the
+            // other fallbacks (calls left uncertified 22 -> 11).
             let (ok, it) = self.wrench_dual_from_primal(w);
             iterations += it;
             if ok {
                 return (Status::Solved, iterations, Certificate::DualGap);
+            }
+            if it > 0
+                && self.problem.objective_solver(&self.y, w)
+                    < self.problem.objective_solver(&self.primal.y, w)
+            {
+                // The wrench dual ended at a better point without certifying it (its KKT test
+                // bounds the residual by the dual's gradient, looser than the primal's; or its
+                // cap): a few primal steps from there certify it (measured: 37-60 calls of
+                // 2,000,000, which otherwise went through every fallback).
+                self.primal.y.copy_from_slice(&self.y);
+                let cap = self.affordable(PRIMAL_POLISH, PRIMAL_WORK);
+                let (outcome, it) = self.primal.solve(
+                    &self.problem,
+                    w,
+                    self.limits(cap),
+                    Blocks {
+                        g_blocks: &self.g_blocks,
+                        gram: &self.gram,
+                    },
+                );
+                self.charge(it, PRIMAL_WORK);
+                iterations += it;
+                if self.primal_certified(outcome, w) {
+                    self.y.copy_from_slice(&self.primal.y);
+                    self.y_prev.copy_from_slice(&self.y);
+                    self.have_prev = true;
+                    return (Status::Solved, iterations, Certificate::DualGap);
+                }
             }
         }
         // Hand over to the dual active set: it certifies the primal's point with one
@@ -1105,8 +1144,10 @@ impl Realtime {
         match outcome {
             PrimalOutcome::Certified => true,
             PrimalOutcome::Optimal => {
-                let f = self.problem.objective_solver(&self.primal.y, w);
-                let tol = self.tol_abs + self.tol_rel * f.abs();
+                let (f, wr) = self.problem.objective_and_residual(&self.primal.y, w);
+                let tol = self
+                    .problem
+                    .tolerance(self.tol_abs, self.tol_rel, f, &wr, w);
                 self.primal.gap_bound(&self.problem, &self.g_blocks, tol) <= tol
             }
             PrimalOutcome::Capped | PrimalOutcome::Numerical => false,

@@ -98,9 +98,10 @@ fn check(v: &Vehicle, calls: usize, min_active: usize) {
 #[test]
 fn the_cap_is_the_documented_sum() {
     // 8 wrench-dual steps, 4 n + 8 primal steps, 10 dual steps, 30 interior-point iterations
-    // (its loose and tight runs share the cap), a dual polish of 10 and a primal polish of 4.
+    // (its loose and tight runs share the cap), a dual polish of 10 and two primal polishes of
+    // 4 (of the wrench dual's point, of the dual fallback's).
     let rt = Realtime::new(&Vehicle::bodie2019(), &AllocatorSettings::default()).unwrap();
-    assert_eq!(rt.iteration_cap(), 8 + 4 * 6 + 8 + 10 + 30 + 10 + 4);
+    assert_eq!(rt.iteration_cap(), 8 + 4 * 6 + 8 + 10 + 30 + 10 + 2 * 4);
     // The phases' caps (what `omav bench` multiplies by each phase's cost) are its parts.
     let phases: u32 = Phase::ALL.iter().map(|&p| rt.phase_cap(p)).sum();
     assert_eq!(phases, rt.iteration_cap());

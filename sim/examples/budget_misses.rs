@@ -1,18 +1,20 @@
 //! Counts the calls `realtime` does not certify within its work budget, on the random calls of
 //! the allocation crate's agreement test (`realtime_matches_clarabel_everywhere`): a wrench
 //! direction uniform in the cube, force scale 5, 30, 100 or 1000 N around hover (torques a
-//! tenth of it, N m), previous tilts uniform in [-3, 3] rad, and `dt` 0, 4 ms or 50 ms, on
-//! the paper's vehicle. For each call that ends otherwise than `Solved` or `Saturated` it
+//! tenth of it, N m), previous tilts uniform in [-3, 3] rad (clipped to each group's range),
+//! and `dt` 0, 4 ms or 50 ms, on the paper's vehicle or one from a file. For each call that ends otherwise than `Solved` or `Saturated` it
 //! prints its status, the work it used, its signed objective gap against Clarabel on the same
 //! call and its constraint violation.
 //!
 //! ```text
-//! cargo run --release -p omav-sim --example budget_misses -- 2000000 [budget]
+//! cargo run --release -p omav-sim --example budget_misses -- 2000000 [budget] [vehicle.toml|-] [seed]
 //! ```
 //!
 //! The first argument is the number of calls (default 200,000), the second a work budget in
-//! units (default 0: the allocator's own, `Realtime::work_budget`). Deterministic: the same
-//! arguments give the same calls.
+//! units (default 0: the allocator's own, `Realtime::work_budget`), the third a vehicle file
+//! (default `-`, the paper's vehicle; e.g. `allocation/tests/vehicles/octo_tilt_rotor.toml`),
+//! the fourth the random seed (default 11590119, the agreement test's distribution under one
+//! fixed seed). Deterministic: the same arguments give the same calls.
 
 // A command-line program: its report goes to stdout.
 #![allow(clippy::print_stdout)]
@@ -25,7 +27,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut args = std::env::args().skip(1);
     let calls: usize = args.next().map_or(Ok(200_000), |a| a.parse())?;
     let budget: u32 = args.next().map_or(Ok(0), |a| a.parse())?;
-    let v = Vehicle::bodie2019();
+    let v = match args.next().as_deref() {
+        Some("-") | None => Vehicle::bodie2019(),
+        Some(path) => Vehicle::from_toml_str(&std::fs::read_to_string(path)?)?,
+    };
+    let seed: u64 = args.next().map_or(Ok(0x00b0_d9e7), |a| a.parse())?;
+    let hover_n = v.weight_n();
     let dts = [0.0, 0.004, 0.05];
     let settings = |dt_s: f64, work_budget: u32| AllocatorSettings {
         dt_s,
@@ -42,18 +49,25 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .collect::<Result<Vec<_>, _>>()?;
     let mut out = allocators[0].new_output();
     let mut out_ref = references[0].new_output();
-    let mut rng = Rng::new(0x00b0_d9e7);
+    let mut rng = Rng::new(seed);
     let (mut missed, mut over_gap, mut iterations, mut most_units) = (0usize, 0usize, 0u64, 0u32);
     let mut worst_gap = f64::NEG_INFINITY;
     for k in 0..calls {
         let dir: Vec<f64> = (0..6).map(|_| rng.uniform_in(-1.0, 1.0)).collect();
         let scale = [5.0, 30.0, 100.0, 1000.0][(rng.next_u64() % 4) as usize];
-        let tilts: Vec<f64> = (0..6).map(|_| rng.uniform_in(-3.0, 3.0)).collect();
+        let tilts: Vec<f64> = v
+            .arms
+            .iter()
+            .map(|a| {
+                rng.uniform_in(-3.0, 3.0)
+                    .clamp(a.tilt_min_rad, a.tilt_max_rad)
+            })
+            .collect();
         let d = (rng.next_u64() % 3) as usize;
         let w = [
             dir[0] * scale,
             dir[1] * scale,
-            46.6 + dir[2] * scale,
+            hover_n + dir[2] * scale,
             0.1 * dir[3] * scale,
             0.1 * dir[4] * scale,
             0.1 * dir[5] * scale,
