@@ -204,18 +204,37 @@ fn phase_costs(v: &Vehicle, seqs: &[Sequence]) -> Result<(Bounds, Vec<PhaseCost>
         .map(|c| f64::from(c.runs) * c.us_per_run + f64::from(c.cap) * c.us_per_step)
         .sum();
     let fixed: f64 = costs.iter().map(|c| f64::from(c.runs) * c.us_per_run).sum();
-    let unit = costs
-        .iter()
-        .filter(|c| c.weight > 0)
-        .map(|c| c.us_per_step / f64::from(c.weight))
-        .fold(0.0, f64::max);
     let budget = Realtime::new(v, &AllocatorSettings::default())?.work_budget();
     let bounds = Bounds {
         caps,
-        budget: fixed + f64::from(budget) * unit,
+        budget: fixed + budget_spent(&costs, budget),
         work_budget: budget,
     };
     Ok((bounds, costs))
+}
+
+/// The most time `budget` work units can buy, us (the last term of (B1)): units go to the
+/// phases' steps at their cost per unit (`us_per_step / weight`), costliest first, and a phase
+/// takes at most its cap's units (`cap * weight`: the wrench dual runs once, 8 steps at most,
+/// so it cannot spend the whole budget at its price).
+fn budget_spent(costs: &[PhaseCost], budget: u32) -> f64 {
+    let mut phases: Vec<(f64, f64)> = costs
+        .iter()
+        .filter(|c| c.weight > 0)
+        .map(|c| {
+            let weight = f64::from(c.weight);
+            (c.us_per_step / weight, f64::from(c.cap) * weight)
+        })
+        .collect();
+    phases.sort_by(|a, b| b.0.total_cmp(&a.0));
+    let mut left = f64::from(budget);
+    let mut spent = 0.0;
+    for (unit, units) in phases {
+        let take = left.min(units);
+        spent += take * unit;
+        left -= take;
+    }
+    spent
 }
 
 /// `realtime`'s bounds on one call's time, us, and its work budget, units.
@@ -598,4 +617,39 @@ fn table(rows: &[Row], clock_pair_us: f64) -> String {
         }
     }
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn phase(cap: u32, weight: u32, us_per_step: f64) -> PhaseCost {
+        PhaseCost {
+            name: "p",
+            cap,
+            weight,
+            runs: 1,
+            us_per_run: 0.0,
+            us_per_step,
+            mean_steps: 0.0,
+        }
+    }
+
+    /// The budget buys the costliest units first, each phase at most its cap's units: a dear
+    /// phase with a small cap raises the bound by its own units only.
+    #[test]
+    fn the_budget_buys_the_costliest_units_within_each_cap() {
+        // 0.8 us a step of 10 units (0.08 a unit), 5 steps at most: 50 units; then 0.05 a unit.
+        let costs = [phase(5, 10, 0.8), phase(100, 20, 1.0), phase(0, 0, 9.0)];
+        let spent = budget_spent(&costs, 300);
+        assert!(
+            (spent - (50.0 * 0.08 + 250.0 * 0.05)).abs() < 1e-12,
+            "{spent}"
+        );
+        // A budget past every cap's units buys them all (the caps' bound).
+        let all = budget_spent(&costs, 10_000);
+        assert!((all - (5.0 * 0.8 + 100.0 * 1.0)).abs() < 1e-9, "{all}");
+        // No budget, no time.
+        assert_eq!(budget_spent(&costs, 0), 0.0);
+    }
 }
