@@ -869,9 +869,15 @@ impl Primal {
                     }
                 }
             }
-            let tol = p.tolerance(tol_abs, tol_rel, f, &wr, w);
             let reduced = max_abs(&self.rhs[..k]);
             let kkt_tight = reduced <= KKT_REL * scale;
+            // The rounding allowance only matters where a certificate is checked: at a
+            // KKT-tight point, or after a stall (see `polish`).
+            let tol = if kkt_tight || stalled {
+                p.tolerance(tol_abs, tol_rel, f, &wr, w)
+            } else {
+                tol_abs + tol_rel * f.abs()
+            };
             ratio = reduced / scale.max(1e-300);
             let mut bound_failed = false;
             if kkt_tight && after_step {
