@@ -164,7 +164,7 @@
 //! so `F(y) - F* <= sum_i mu_i (r_i^2 - |y_i|^2) / 2 + sum_e z_e s_e + 1/2 v^T Q^-1 v` (the
 //! form of (M2)-(M3), `v` the Lagrangian's gradient). Past every cap the best feasible
 //! point of all phases is returned as `MaxIterations`. [`Realtime::iteration_cap`] is the sum
-//! of the caps (94 steps for six groups); every step is one 6 x 6, `k x k` (`k <= 2 n`) or
+//! of the caps (98 steps for six groups); every step is one 6 x 6, `k x k` (`k <= 2 n`) or
 //! `2n x 2n` factorization.
 //!
 //! **The work budget.** The caps alone allow more work than a 1 kHz loop can spare (77 us at
@@ -175,31 +175,44 @@
 //! cost relative to a primal step, rounded up over two machine kinds: 11 a wrench-dual step
 //! and 32 its start, 10 a primal step, 17 a dual active-set step or mode round, 30 an
 //! interior-point iteration), and a phase takes only the steps the work left affords. With
-//! `c_p` phase `p`'s measured cost per step and `a_p` its fixed cost per run (`r_p` runs),
+//! `c_p` phase `p`'s measured cost per step, `a_p` its fixed cost per run (`r_p` runs) and
+//! `k_p` its cap on steps ([`Realtime::phase_cap`]),
 //!
 //! ```text
-//! T_call <= T_start + sum_p r_p a_p + B max_p (c_p / weight_p)                            (B1)
+//! T_call <= T_start + sum_p r_p a_p
+//!           + max { sum_p u_p c_p / weight_p : sum_p u_p <= B, 0 <= u_p <= k_p weight_p }  (B1)
 //! ```
 //!
-//! whatever the data: `omav bench` measures every term (each phase alone,
-//! [`Realtime::run_phase`]): 44-51 us on the paper's vehicle in quiet runs on an AMD EPYC
-//! VM (the weights of session 6, calibrated on another machine kind, read 58-64 us there:
-//! its wrench-dual and interior-point steps cost more per unit than its primal steps, and
-//! (B1) takes the largest). The budget leaves a margin of 1.21 over the hardest call
-//! measured there (596 units of `omav bench`'s 120,000 calls, reported as
-//! `max_work_used`; 680 before the sweeps' arithmetic of session 9 and 622 before the
-//! `L D L^T` factor moved that call's path by rounding; 462 of the certified tests', which
-//! assert a quarter in reserve); a call
+//! whatever the data: the budget's `B` units bought at the costliest phases' price first,
+//! none past a phase's cap (the wrench dual runs once and can spend 88 units only). `omav
+//! bench` measures every term (each phase alone, [`Realtime::run_phase`]): 41-43 us on the
+//! paper's vehicle on an AMD EPYC VM (session 11; the weights of session 6, calibrated on
+//! another machine kind, read 58-64 us there with every unit at the costliest phase's
+//! price). The budget leaves a margin of 1.44 over the hardest call measured there (499
+//! units of `omav bench`'s 120,000 calls, reported as `max_work_used`; 596 before session
+//! 11 sent the primal method's crawls to the wrench dual, 680 before the sweeps' arithmetic
+//! of session 9; 318 of the certified tests', which assert a quarter in reserve); a call
 //! that would need more returns its best feasible point as `MaxIterations` (none in the
 //! bench, its `budget_capped_calls`, or the tests; `the_work_budget_bounds_every_call` shows
-//! that a small budget binds and stays feasible). Rarer calls do need more: 22 of 2,000,000
+//! that a small budget binds and stays feasible). Rarer calls do need more. On 12,000,000
 //! random calls of the agreement test's distribution (all directions, 5 to 1000 N, random
-//! previous tilts, with and without the rate limit) used up to 719 units and ended
-//! uncertified, 3 of them more than 1e-6 above Clarabel's objective (at most 1.2e-3); a
-//! budget of 1,000 units certifies them all (the most used, 919; `cargo run --release -p
-//! omav-sim --example budget_misses -- 2000000 [budget]`), but (B1) would then read about
-//! 56 us: `omav bench`'s fixed costs, 3.6 us, plus 1,000 units at its costliest unit, 0.0525
-//! us, both from its phase table.
+//! previous tilts, with and without the rate limit; `cargo run --release -p omav-sim
+//! --example budget_misses -- 2000000 [budget] [vehicle.toml|-] [seed]`, six seeds), 24
+//! used up to 719 units and ended uncertified, all of them rate-limited calls near the
+//! attainable set: 9 more than 1e-6 above Clarabel's objective (at most 7.3e-2 of an
+//! objective of about 5e-4, the regularization's scale; their wrench error 9e-4 N against
+//! Clarabel's 1.9e-4 N), the rest at or below it. Before session 11, 146 and 30; the causes
+//! it removed: a primal run that crawled to its cap skipped the wrench dual; the wrench
+//! dual's search failed on Newton steps far longer than weak duality allows (it now starts
+//! inside that room, `Phi + F(best point)`); the wrench dual's uncertified but better point
+//! was dropped (now polished by primal steps); certificates asked for gaps below the
+//! objective's own rounding ([`ReferenceProblem`]'s tolerance now adds `4 eps sum_k |W r|_k
+//! (|w_k| + sum_j |A_kj| f_max_j)`, capped at `1e-9 F`); and the primal method stopped where
+//! its bound (M2) could not certify (it now takes one more full step there). Those left are
+//! primal crawls (30 steps at a reduced gradient that stays put, the arc multiplier's
+//! curvature far above the restricted problem's) whose wrench dual also fails. A budget of
+//! 1,000 units leaves 3 of the 12,000,000 (none above 1e-6; the most used, 992), but (B1)
+//! would then read about 57 us.
 //!
 //! **Why this method.** The dual methods we tried first converge slowly or cycle when many
 //! groups saturate: the dual of the wrench (one variable per wrench component) is nearly
@@ -228,9 +241,9 @@
 //! (`|q_i| <= lambda r_i`); a variant with the free groups' forces as unknowns beside `n`
 //! certified 84% of those calls in about 3.4 steps, but
 //! its failures and its cost per step made the bench slower (measured, not kept). The worst
-//! case is bounded but not small: the hardest call found takes 39 steps in about 22 us
-//! (`worst_case_us` of `omav bench`; 28-29 us on the AMD EPYC VM), and the bound (B1) is
-//! about 42 us (42-48 us there), about twice that: the budget must cover a call that runs
+//! case is bounded but not small: the hardest call found takes 37 steps in 24-25 us on the
+//! AMD EPYC VM (`worst_case_us` of `omav bench`, session 11; 39 steps, 28-29 us before, about
+//! 22 us on session 6's VM), and the bound (B1) is 41-43 us there, nearly twice that: the budget must cover a call that runs
 //! every fallback, and the interior point's iterations (about 11k instructions each, 1.3-1.4
 //! us; 1.7-1.8 us there) are the costliest. On the eight-group vehicle (16 x 16
 //! interior-point systems) the bound is about 120 us (98-112 us there).

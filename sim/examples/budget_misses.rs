@@ -4,7 +4,8 @@
 //! tenth of it, N m), previous tilts uniform in [-3, 3] rad (clipped to each group's range),
 //! and `dt` 0, 4 ms or 50 ms, on the paper's vehicle or one from a file. For each call that ends otherwise than `Solved` or `Saturated` it
 //! prints its status, the work it used, its signed objective gap against Clarabel on the same
-//! call and its constraint violation.
+//! call, its constraint violation and its wrench error beside Clarabel's (the largest
+//! component of the unallocated wrench).
 //!
 //! ```text
 //! cargo run --release -p omav-sim --example budget_misses -- 2000000 [budget] [vehicle.toml|-] [seed]
@@ -84,7 +85,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         missed += 1;
         let reference = &mut references[d];
         reference.reset(&tilts)?;
-        reference.allocate(&w, &mut out_ref);
+        let info_ref = reference.allocate(&w, &mut out_ref);
+        let largest = |u: &[f64; 6]| u.iter().fold(0.0_f64, |m, x| m.max(x.abs()));
+        let (err, err_ref) = (
+            largest(&info.unallocated_wrench),
+            largest(&info_ref.unallocated_wrench),
+        );
         let f = rt.problem().objective(&out.group_forces_n, &w);
         let f_ref = reference.problem().objective(&out_ref.group_forces_n, &w);
         let gap = (f - f_ref) / f_ref;
@@ -92,7 +98,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         over_gap += usize::from(gap > 1e-6);
         let violation = rt.problem().constraint_violation(&out.group_forces_n);
         println!(
-            "call {k}: {:?} after {} steps, {units} units, dt {} s, gap {gap:.3e}, violation {violation:.1e} N",
+            "call {k}: {:?} after {} steps, {units} units, dt {} s, gap {gap:.3e}, violation \
+             {violation:.1e} N, wrench error {err:.1e} (Clarabel's {err_ref:.1e}) N or N m",
             info.status, info.iterations, dts[d]
         );
     }
