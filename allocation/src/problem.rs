@@ -1359,3 +1359,60 @@ impl ReferenceProblem {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::test_support::{uniform, vehicles, wrench};
+
+    /// The certificates' rounding allowance covers the rounding of `F` itself: `F` summed in
+    /// the opposite order over the columns differs from [`ReferenceProblem::objective_solver`]
+    /// by less than the allowance (forces of 10 to 1000 N, points on and inside the sets), and
+    /// the allowance never exceeds its cap, `1e-9 F`.
+    #[test]
+    fn the_rounding_allowance_covers_the_objectives_rounding_within_its_cap() {
+        let mut sym = uniform(0x70_1e);
+        let mut covered = 0;
+        for (name, v) in vehicles() {
+            let mut p = ReferenceProblem::new(&v, &AllocatorSettings::default()).unwrap();
+            let out = p.new_output();
+            let m = 2 * p.group_count();
+            let mut y = vec![0.0; m];
+            for k in 0..400 {
+                let s = [10.0, 100.0, 1000.0][k % 3];
+                let w = wrench(&v, s, &mut sym);
+                p.begin(&w, &out, &mut y).unwrap();
+                // The unconstrained point projected (on the boundaries), or shrunk inside.
+                p.project_all(&mut y);
+                if k % 2 == 1 {
+                    y.iter_mut().for_each(|x| *x *= 0.5 + 0.5 * sym().abs());
+                }
+                let (f, wr) = p.objective_and_residual(&y, &w);
+                // The same F, summed in the opposite order.
+                let mut ay = [0.0; 6];
+                for j in (0..m).rev() {
+                    for (a, c) in ay.iter_mut().zip(&p.cols[j]) {
+                        *a += c * y[j];
+                    }
+                }
+                let mut f2 = 0.5 * p.lambda * y.iter().rev().map(|x| x * x).sum::<f64>();
+                for kk in (0..6).rev() {
+                    let r = ay[kk] - w[kk];
+                    f2 += 0.5 * p.w[kk] * r * r;
+                }
+                let allowance = p.tolerance(0.0, 0.0, f, &wr, &w);
+                assert!(
+                    allowance <= 1e-9 * f.abs(),
+                    "{name} call {k}: {allowance} vs F {f}"
+                );
+                assert!(
+                    (f - f2).abs() <= allowance,
+                    "{name} call {k}: F {f} and {f2} differ by more than {allowance}"
+                );
+                covered += usize::from(f != f2);
+            }
+        }
+        // The two orders do round differently: the check is not vacuous.
+        assert!(covered > 100, "only {covered} calls rounded differently");
+    }
+}

@@ -176,3 +176,148 @@ fn the_primal_method_certifies_nearly_every_call() {
         );
     }
 }
+
+/// Calls of the agreement test's distribution (found by `budget_misses` on its default seed)
+/// that session 10's code left uncertified at its work budget, one per cause removed since:
+/// a tolerance below the objective's own rounding (11974), a primal run crawling to its cap
+/// that skipped the wrench dual (291707), the wrench dual's better point dropped for want of
+/// a KKT bound (541496, 796590), the primal method stopping where its bound (M2) could not
+/// certify (1480658). Each is now certified, at least as good as Clarabel's point to 1e-6,
+/// and KKT-tight.
+#[test]
+fn the_calls_session_10_left_uncertified_are_certified() {
+    type Call = ([f64; 6], [f64; 6], f64);
+    let calls: [Call; 5] = [
+        // call 11974
+        (
+            [
+                35.14450447995243,
+                -26.40822673828538,
+                70.76391910155438,
+                -5.086941214692889,
+                7.010461513804976,
+                4.294946329277243,
+            ],
+            [
+                -0.5457667887373558,
+                -1.129820837642541,
+                -1.4234666838297125,
+                0.27370906560646,
+                0.5014702047056816,
+                0.1101046900654401,
+            ],
+            0.0,
+        ),
+        // call 291707
+        (
+            [
+                -9.61502191303628,
+                7.080624103182673,
+                41.67417664717204,
+                2.406595794015901,
+                1.6760332043735302,
+                2.552978610219315,
+            ],
+            [
+                0.5865482870333469,
+                1.7234795190753713,
+                -0.9814468210593454,
+                0.6617375970701849,
+                1.2457956181904404,
+                -1.5593675480576974,
+            ],
+            0.05,
+        ),
+        // call 541496
+        (
+            [
+                2.9038654539886375,
+                -2.3981758651074117,
+                51.290303241493056,
+                0.4525816244006869,
+                -0.34388155869094916,
+                -0.2146796152303474,
+            ],
+            [
+                2.374616351785833,
+                -0.27069624439077966,
+                0.12783022169882807,
+                -2.3344534976937927,
+                0.9678906366848476,
+                -0.5439711799827078,
+            ],
+            0.05,
+        ),
+        // call 796590
+        (
+            [
+                4.295218696778969,
+                -0.8447148495552992,
+                49.781475317032566,
+                -0.26163842405542304,
+                0.30524785690222056,
+                -0.4079119688908766,
+            ],
+            [
+                0.25873214172439596,
+                -1.4955030548411739,
+                1.6684763063152168,
+                0.009036358886367779,
+                -1.2742583281001887,
+                0.2069237993388251,
+            ],
+            0.05,
+        ),
+        // call 1480658
+        (
+            [
+                -46.172852842042,
+                55.04962079278914,
+                -8.288331169181099,
+                3.839196746026015,
+                -4.107471534228151,
+                -7.963958648692393,
+            ],
+            [
+                -1.6875729869992964,
+                1.919235241922875,
+                0.5459951468609363,
+                2.2265608966120363,
+                -0.24567832774226384,
+                0.8620385036222009,
+            ],
+            0.05,
+        ),
+    ];
+    let v = Vehicle::bodie2019();
+    for (k, (w, tilts, dt)) in calls.iter().enumerate() {
+        let settings = AllocatorSettings {
+            dt_s: *dt,
+            ..AllocatorSettings::default()
+        };
+        let mut rt = Realtime::new(&v, &settings).unwrap();
+        rt.reset(tilts).unwrap();
+        let mut out = rt.new_output();
+        let info = rt.allocate(w, &mut out);
+        assert!(
+            matches!(info.status, Status::Solved | Status::Saturated)
+                && info.certificate != Certificate::None,
+            "call {k}: {info:?}"
+        );
+        assert!(rt.work_used() <= rt.work_budget(), "call {k}");
+        let kkt = rt.problem().kkt_residual(&out.group_forces_n, w);
+        assert!(kkt <= 1e-6, "call {k}: KKT residual {kkt}");
+        if Strategy::Clarabel.available() {
+            let mut cl = Strategy::Clarabel.build(&v, &settings).unwrap();
+            cl.reset(tilts).unwrap();
+            let mut o = cl.new_output();
+            cl.allocate(w, &mut o);
+            let f = rt.problem().objective(&out.group_forces_n, w);
+            let f_ref = cl.problem().objective(&o.group_forces_n, w);
+            assert!(
+                (f - f_ref) / f_ref <= 1e-6,
+                "call {k}: {f} vs Clarabel {f_ref}"
+            );
+        }
+    }
+}
