@@ -197,11 +197,12 @@
 //! that a small budget binds and stays feasible). Rarer calls do need more. On 12,000,000
 //! random calls of the agreement test's distribution (all directions, 5 to 1000 N, random
 //! previous tilts, with and without the rate limit; `cargo run --release -p omav-sim
-//! --example budget_misses -- 2000000 [budget] [vehicle.toml|-] [seed]`, six seeds), 24
+//! --example budget_misses -- 2000000 [budget] [vehicle.toml|-] [seed]`, six seeds), 23
 //! used up to 719 units and ended uncertified, all of them rate-limited calls near the
-//! attainable set: 9 more than 1e-6 above Clarabel's objective (at most 7.3e-2 of an
-//! objective of about 5e-4, the regularization's scale; their wrench error 9e-4 N against
-//! Clarabel's 1.9e-4 N), the rest at or below it. Before session 11, 146 and 30; the causes
+//! attainable set: 8 more than 1e-6 above Clarabel's objective (at most 5.0e-2 of an
+//! objective of about 3.4e-4, the regularization's scale; that call's wrench error 0.27 N
+//! against Clarabel's 0.25 N), the rest at or below it. Before session 11, 145 and 35 (the
+//! test `the_calls_session_10_left_uncertified_are_certified` replays five); the causes
 //! it removed: a primal run that crawled to its cap skipped the wrench dual; the wrench
 //! dual's search failed on Newton steps far longer than weak duality allows (it now starts
 //! inside that room, `Phi + F(best point)`); the wrench dual's uncertified but better point
@@ -210,9 +211,12 @@
 //! (|w_k| + sum_j |A_kj| f_max_j)`, capped at `1e-9 F`); and the primal method stopped where
 //! its bound (M2) could not certify (it now takes one more full step there). Those left are
 //! primal crawls (30 steps at a reduced gradient that stays put, the arc multiplier's
-//! curvature far above the restricted problem's) whose wrench dual also fails. A budget of
-//! 1,000 units leaves 3 of the 12,000,000 (none above 1e-6; the most used, 992), but (B1)
-//! would then read about 57 us.
+//! curvature far above the restricted problem's) whose wrench dual also fails (scaling that
+//! curvature down once a run crawls left 39 instead of 50 misses in 24,000,000 calls but made
+//! the bench's p99.9 5-12% slower: not kept). A budget of 1,000 units leaves 2 of the
+//! 12,000,000 (one 7.8e-4 above Clarabel; the most used, 999), but (B1) would then read about
+//! 57 us. On the eight-group vehicle 1 of 1,000,000 (12 before; 1.8e-4 above), on the
+//! quadrotor and the fixed-tilt hexarotor none.
 //!
 //! **Why this method.** The dual methods we tried first converge slowly or cycle when many
 //! groups saturate: the dual of the wrench (one variable per wrench component) is nearly
