@@ -915,23 +915,10 @@ impl Realtime {
                 self.primal.y.copy_from_slice(&self.y);
             }
         }
-        let primal_cap = self.affordable(self.primal_iterations, PRIMAL_WORK);
-        let (outcome, it) = self.primal.solve(
-            &self.problem,
-            w,
-            self.limits(primal_cap),
-            Blocks {
-                g_blocks: &self.g_blocks,
-                gram: &self.gram,
-            },
-        );
-        self.charge(it, PRIMAL_WORK);
+        let (outcome, it) = self.run_primal(w, self.primal_iterations);
         iterations += it;
         if self.primal_certified(outcome, w) {
-            self.y.copy_from_slice(&self.primal.y);
-            self.y_prev.copy_from_slice(&self.y);
-            self.have_prev = true;
-            return (Status::Solved, iterations, Certificate::DualGap);
+            return self.primal_solved(iterations);
         }
         if outcome == PrimalOutcome::Capped && wd_first_free {
             // The primal method crawled (its stall rule, or its cap: an optimum resting on
@@ -957,23 +944,10 @@ impl Realtime {
                 // cap): a few primal steps from there certify it (measured: 37-60 calls of
                 // 2,000,000, which otherwise went through every fallback).
                 self.primal.y.copy_from_slice(&self.y);
-                let cap = self.affordable(PRIMAL_POLISH, PRIMAL_WORK);
-                let (outcome, it) = self.primal.solve(
-                    &self.problem,
-                    w,
-                    self.limits(cap),
-                    Blocks {
-                        g_blocks: &self.g_blocks,
-                        gram: &self.gram,
-                    },
-                );
-                self.charge(it, PRIMAL_WORK);
+                let (outcome, it) = self.run_primal(w, PRIMAL_POLISH);
                 iterations += it;
                 if self.primal_certified(outcome, w) {
-                    self.y.copy_from_slice(&self.primal.y);
-                    self.y_prev.copy_from_slice(&self.y);
-                    self.have_prev = true;
-                    return (Status::Solved, iterations, Certificate::DualGap);
+                    return self.primal_solved(iterations);
                 }
             }
         }
@@ -1077,17 +1051,7 @@ impl Realtime {
         // KKT conditions to the primal's standard (reduced gradient at the rounding level),
         // and the primal's bound (M2) then certifies the point returned.
         self.primal.y.copy_from_slice(&self.y);
-        let polish_cap = self.affordable(PRIMAL_POLISH, PRIMAL_WORK);
-        let (outcome, it) = self.primal.solve(
-            &self.problem,
-            w,
-            self.limits(polish_cap),
-            Blocks {
-                g_blocks: &self.g_blocks,
-                gram: &self.gram,
-            },
-        );
-        self.charge(it, PRIMAL_WORK);
+        let (outcome, it) = self.run_primal(w, PRIMAL_POLISH);
         iterations += it;
         let mut certificate = Certificate::ObjectiveBound;
         let f_dual = self.problem.objective_solver(&self.y, w);
@@ -1100,6 +1064,31 @@ impl Realtime {
         self.y_prev.copy_from_slice(&self.y);
         self.have_prev = true;
         (Status::Solved, iterations, certificate)
+    }
+
+    /// The primal method from `self.primal.y`, at most `cap` steps of what the work left
+    /// affords, charged. Returns its outcome and steps.
+    fn run_primal(&mut self, w: &Vec6, cap: u32) -> (PrimalOutcome, u32) {
+        let cap = self.affordable(cap, PRIMAL_WORK);
+        let (outcome, it) = self.primal.solve(
+            &self.problem,
+            w,
+            self.limits(cap),
+            Blocks {
+                g_blocks: &self.g_blocks,
+                gram: &self.gram,
+            },
+        );
+        self.charge(it, PRIMAL_WORK);
+        (outcome, it)
+    }
+
+    /// The primal method's certified point becomes the answer and the next warm start.
+    fn primal_solved(&mut self, iterations: u32) -> (Status, u32, Certificate) {
+        self.y.copy_from_slice(&self.primal.y);
+        self.y_prev.copy_from_slice(&self.y);
+        self.have_prev = true;
+        (Status::Solved, iterations, Certificate::DualGap)
     }
 
     /// A run's cap and the call's gap tolerance.
