@@ -213,7 +213,13 @@
 //! primal crawls (30 steps at a reduced gradient that stays put, the arc multiplier's
 //! curvature far above the restricted problem's) whose wrench dual also fails (scaling that
 //! curvature down once a run crawls left 39 instead of 50 misses in 24,000,000 calls but made
-//! the bench's p99.9 5-12% slower: not kept). A budget of 1,000 units leaves 2 of the
+//! the bench's p99.9 5-12% slower; doubling the full step while F falls after a crawling
+//! step, within the blocking constraints, left 15-17 instead of 23 (3 instead of 8 above
+//! 1e-6) but cost 0.9% more instructions on the saturated calls, whose paths it did not
+//! change, and 1.2-1.6% on the bench's active p50; the same search projected onto the sets,
+//! in a cold function, left 18 and, on a second 12,000,000, 17 instead of 25, for 0.3% more
+//! instructions, +0.75% on active p50 and +3% on active p99 in five interleaved runs: none
+//! kept yet). A budget of 1,000 units leaves 2 of the
 //! 12,000,000 (one 7.8e-4 above Clarabel; the most used, 999), but (B1) would then read about
 //! 57 us. On the eight-group vehicle 1 of 1,000,000 (12 before; 1.8e-4 above), on the
 //! quadrotor and the fixed-tilt hexarotor none.
