@@ -198,10 +198,10 @@
 //! random calls of the agreement test's distribution (all directions, 5 to 1000 N, random
 //! previous tilts, with and without the rate limit; `cargo run --release -p omav-sim
 //! --example budget_misses -- 2000000 [budget] [vehicle.toml|-] [seed]`, six seeds), 23
-//! used up to 719 units and ended uncertified, all of them rate-limited calls near the
-//! attainable set: 8 more than 1e-6 above Clarabel's objective (at most 5.0e-2 of an
-//! objective of about 3.4e-4, the regularization's scale; that call's wrench error 0.27 N
-//! against Clarabel's 0.25 N), the rest at or below it. Before session 11, 145 and 35 (the
+//! used up to 719 units and ended uncertified, 21 of them rate-limited (`dt` 50 ms): 8, all
+//! rate-limited calls near the attainable set, more than 1e-6 above Clarabel's objective (at
+//! most 5.0e-2 of an objective of about 3.4e-4, the regularization's scale; that call's
+//! wrench error 0.27 N against Clarabel's 0.25 N), the rest at or below it. Before session 11, 145 and 35 (the
 //! test `the_calls_session_10_left_uncertified_are_certified` replays five); the causes
 //! it removed: a primal run that crawled to its cap skipped the wrench dual; the wrench
 //! dual's search failed on Newton steps far longer than weak duality allows (it now starts
