@@ -960,8 +960,9 @@ impl Primal {
             // gradient's part outside the wrench map's range by lambda, and a decrement below
             // F's rounding (which the line search cannot judge) leaves enough of it. One full
             // Newton step more, taken if F does not rise beyond its rounding, brings it to the
-            // rounding level (measured on 2,000,000 random calls: the calls that needed a
-            // fallback after the primal method 5,728 -> 1,236).
+            // rounding level (session 11, temporary counters on `budget_misses`' first 2,000,000
+            // calls: those that needed a fallback after the primal method 5,728 -> 1,236;
+            // call 1480658 of the certified test is one).
             let polish = solved
                 && !polished
                 && k > 0

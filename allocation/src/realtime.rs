@@ -927,9 +927,11 @@ impl Realtime {
             // 18.6-18.9 -> 15.1-15.3 us, p99 on active calls 8.1-8.3 -> 7.5-7.7 us, the
             // eight-group vehicle's 20.3-22.5 -> 17.7-18.7 us; handing over after 3 slow steps
             // instead of 5 cut more steps but made the hardest call 22 -> 37 us). After the
-            // cap too: on 2,000,000 random calls (`budget_misses`) 128 of the 143 that crawled
-            // to the cap certified there, where they had spent the rest of the budget on the
-            // other fallbacks (calls left uncertified 22 -> 11).
+            // cap too (session 11, temporary counters on `budget_misses`' first 2,000,000
+            // calls): 128 of the 143 that crawled to the cap certified there, where they had
+            // spent the rest of the budget on the other fallbacks; that call count is not
+            // reproducible by a shipped command, its outcome is (`budget_misses`, and call
+            // 291707 of `certified::the_calls_session_10_left_uncertified_are_certified`).
             let (ok, it) = self.wrench_dual_from_primal(w);
             iterations += it;
             if ok {
@@ -941,8 +943,9 @@ impl Realtime {
             {
                 // The wrench dual ended at a better point without certifying it (its KKT test
                 // bounds the residual by the dual's gradient, looser than the primal's; or its
-                // cap): a few primal steps from there certify it (measured: 37-60 calls of
-                // 2,000,000, which otherwise went through every fallback).
+                // cap): a few primal steps from there certify it (37-60 calls per 2,000,000 in
+                // session 11's temporary counters; calls 541496 and 796590 of the certified
+                // test are two).
                 self.primal.y.copy_from_slice(&self.y);
                 let (outcome, it) = self.run_primal(w, PRIMAL_POLISH);
                 iterations += it;

@@ -7,7 +7,7 @@ mod common;
 
 use common::{Lcg, random_wrench, vehicle};
 use omav_allocation::{
-    Allocator, AllocatorSettings, Certificate, Phase, Realtime, Status, Strategy,
+    Allocator, AllocatorSettings, AnyAllocator, Certificate, Phase, Realtime, Status, Strategy,
 };
 use omav_model::Vehicle;
 
@@ -48,11 +48,8 @@ fn check(v: &Vehicle, calls: usize, min_active: usize) {
             let info = rt.allocate(&w, &mut out);
             // Every fifth call against Clarabel from the same previous tilts.
             if let Some(cl) = reference.as_mut().filter(|_| k % 5 == 0) {
-                cl.reset(&tilts).unwrap();
-                let mut o = cl.new_output();
-                cl.allocate(&w, &mut o);
                 let f = rt.problem().objective(&out.group_forces_n, &w);
-                let f_ref = cl.problem().objective(&o.group_forces_n, &w);
+                let f_ref = clarabel_objective(cl, &tilts, &w);
                 assert!(
                     (f - f_ref) / f_ref <= 1e-6,
                     "dt {dt} call {k}: {f} vs Clarabel {f_ref} for {w:?} ({info:?})"
@@ -309,15 +306,21 @@ fn the_calls_session_10_left_uncertified_are_certified() {
         assert!(kkt <= 1e-6, "call {k}: KKT residual {kkt}");
         if Strategy::Clarabel.available() {
             let mut cl = Strategy::Clarabel.build(&v, &settings).unwrap();
-            cl.reset(tilts).unwrap();
-            let mut o = cl.new_output();
-            cl.allocate(w, &mut o);
             let f = rt.problem().objective(&out.group_forces_n, w);
-            let f_ref = cl.problem().objective(&o.group_forces_n, w);
+            let f_ref = clarabel_objective(&mut cl, tilts, w);
             assert!(
                 (f - f_ref) / f_ref <= 1e-6,
                 "call {k}: {f} vs Clarabel {f_ref}"
             );
         }
     }
+}
+
+/// Clarabel's objective (R1) on `w` from the previous tilts `tilts` (the ground truth the
+/// tests compare `realtime`'s objective with).
+fn clarabel_objective(cl: &mut AnyAllocator, tilts: &[f64], w: &[f64; 6]) -> f64 {
+    cl.reset(tilts).unwrap();
+    let mut o = cl.new_output();
+    cl.allocate(w, &mut o);
+    cl.problem().objective(&o.group_forces_n, w)
 }
