@@ -42,6 +42,22 @@ const ALPHA_AT_ONCE: f64 = 1e-12;
 const EARLY_RELEASE: f64 = 1e-2;
 const SLOW_DECREASE: f64 = 1e-3;
 const SLOW_REDUCED: f64 = 0.1;
+/// A crawling step decreases F by under `CRAWL_DEC` of it while the reduced gradient stays
+/// above `CRAWL_RATIO` of the gradient's scale and above 0.8 of the previous step's: Newton's
+/// full steps come out short (on the traced crawls, about 1/80 of the way: the arc term of
+/// the Newton matrix, the multiplier read from the point's gradient, is far above the
+/// optimum's curvature, of the order of lambda). After two such steps in a row the next full
+/// step is doubled while F falls, up to `FORWARD_MAX` Newton steps (`Primal::forward`).
+/// Measured on 24,000,000 random calls (`budget_misses`, twelve seeds): calls left
+/// uncertified by the work budget 48 -> 32, more than 1e-6 above Clarabel 14 -> 7, and with
+/// the primal steps from the wrench dual's worse point (`Realtime::solve_active`) 48 -> 23 and
+/// 14 -> 6; 0.4% more instructions on the bench's saturated calls (callgrind,
+/// `saturated_calls 10000`: 263.8M -> 264.9M), whose paths it does not change. Triggered
+/// after one crawling step (variant 2 of session 11) it cost more and certified fewer; on
+/// the existing slow-step count (`SLOW_DECREASE`), after one or two slow steps, 48 -> 38.
+const CRAWL_DEC: f64 = 1e-2;
+const CRAWL_RATIO: f64 = 0.5;
+const FORWARD_MAX: f64 = 64.0;
 /// A sweep of block coordinate descent that moves no group by more than this fraction of its
 /// radius ends the sweeps (a warm start from the previous step's solution).
 const SWEEP_STOP: f64 = 1e-3;
@@ -829,6 +845,11 @@ impl Primal {
         let mut after_step = false;
         // The one step past a solved restricted problem was taken (see `polish` below).
         let mut polished = false;
+        // The last two accepted steps crawled / the last one did, and its reduced gradient's
+        // ratio (see `CRAWL_DEC`).
+        let mut crawling = false;
+        let mut last_crawled = false;
+        let mut prev_ratio = f64::INFINITY;
         loop {
             let scale = self.gradients::<NG>(p, &wr);
             // Variables per group (their J columns) and the reduced gradient `-J^T grad F`.
@@ -1138,6 +1159,16 @@ impl Primal {
                     } else {
                         slow = 0;
                     }
+                    if alpha == 1.0 && crawling && !polish {
+                        (ft, wt) = self.forward::<NG>(p, w, (ft, wt));
+                    }
+                    // A crawl: little decrease while the reduced gradient does not fall.
+                    let crawl_step = f - ft < CRAWL_DEC * f.abs()
+                        && ratio > CRAWL_RATIO
+                        && ratio > 0.8 * prev_ratio;
+                    prev_ratio = ratio;
+                    crawling = crawl_step && last_crawled;
+                    last_crawled = crawl_step;
                     if slow >= SLOW_STEPS {
                         // Newton crawls: a near-degenerate optimum (arc multipliers of the
                         // order of lambda) shrinks its quadratic region to almost nothing, and
@@ -1501,6 +1532,43 @@ impl Primal {
             }
         }
         Some(false)
+    }
+
+    /// The forward search after two crawling steps: from the full step in `y_try` (its `F` and
+    /// residual in `at_one`), the step doubled, projected onto the sets, while `F` decreases,
+    /// up to `FORWARD_MAX` Newton steps. Leaves the best point in `y_try` and returns its `F`
+    /// and residual. Cold: crawls are rare, and its code stays out of the Newton loop.
+    #[cold]
+    #[inline(never)]
+    fn forward<const NG: usize>(
+        &mut self,
+        p: &ReferenceProblem,
+        w: &Vec6,
+        at_one: (f64, Vec6),
+    ) -> (f64, Vec6) {
+        let m = 2 * groups::<NG>(p);
+        let mut best = at_one;
+        self.soc_y[..m].copy_from_slice(&self.y_try[..m]);
+        let mut a = 2.0;
+        while a <= FORWARD_MAX {
+            self.retract::<NG>(p, a);
+            p.project_all(&mut self.y_try[..m]);
+            let trial = Self::objective::<NG>(p, &self.y_try, w);
+            if trial.0 >= best.0 {
+                break;
+            }
+            best = trial;
+            self.soc_y[..m].copy_from_slice(&self.y_try[..m]);
+            a *= 2.0;
+        }
+        self.y_try[..m].copy_from_slice(&self.soc_y[..m]);
+        if a > 2.0 {
+            // The projection may have put groups on new boundaries.
+            for i in 0..m / 2 {
+                self.mode[i] = classify(p.set(i), [self.y_try[2 * i], self.y_try[2 * i + 1]]);
+            }
+        }
+        best
     }
 
     /// `y_try = retraction of y + alpha dy` per mode.

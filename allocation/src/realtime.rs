@@ -937,20 +937,32 @@ impl Realtime {
             if ok {
                 return (Status::Solved, iterations, Certificate::DualGap);
             }
-            if it > 0
-                && self.problem.objective_solver(&self.y, w)
-                    < self.problem.objective_solver(&self.primal.y, w)
-            {
-                // The wrench dual ended at a better point without certifying it (its KKT test
-                // bounds the residual by the dual's gradient, looser than the primal's; or its
-                // cap): a few primal steps from there certify it (37-60 calls per 2,000,000 in
-                // session 11's temporary counters; calls 541496 and 796590 of the certified
-                // test are two).
+            let f_primal = self.problem.objective_solver(&self.primal.y, w);
+            let f_wd = self.problem.objective_solver(&self.y, w);
+            if it > 0 && (f_wd < f_primal || f_primal < lambda_scale) {
+                // The wrench dual ended without certifying its point: a few primal steps from
+                // there. Where that point is better (its KKT test bounds the residual by the
+                // dual's gradient, looser than the primal's; or its cap) they certify it
+                // (37-60 calls per 2,000,000 in session 11's temporary counters; calls 541496
+                // and 796590 of the certified test are two). Where it is worse but the call is
+                // near the attainable set (F at the regularization's scale), the dual's groups
+                // often sit where the optimum's do while its 1 / lambda scale throws their
+                // forces off (traced, call 313134 of `budget_misses`' seed 404: F 2.3 against
+                // the primal's crawl at 7.0e-4, Clarabel's 6.03e-4; four primal steps from the
+                // dual's point, 6.40e-4, and the dual active set then certified it); the
+                // primal point is kept unless they beat it. Farther out the dual's worse point
+                // is far from the optimum's (traced on the eight-group vehicle: F 1.3 to 3e5
+                // times the primal's) and its polish only spent the budget.
+                self.y_try.copy_from_slice(&self.primal.y);
                 self.primal.y.copy_from_slice(&self.y);
                 let (outcome, it) = self.run_primal(w, PRIMAL_POLISH);
                 iterations += it;
                 if self.primal_certified(outcome, w) {
                     return self.primal_solved(iterations);
+                }
+                if self.problem.objective_solver(&self.primal.y, w) > f_primal {
+                    // The polish's modes stay: the dual active set below starts from them.
+                    self.primal.y.copy_from_slice(&self.y_try);
                 }
             }
         }

@@ -183,7 +183,6 @@ fn the_primal_method_certifies_nearly_every_call() {
 /// and KKT-tight.
 #[test]
 fn the_calls_session_10_left_uncertified_are_certified() {
-    type Call = ([f64; 6], [f64; 6], f64);
     let calls: [Call; 5] = [
         // call 11974
         (
@@ -286,6 +285,109 @@ fn the_calls_session_10_left_uncertified_are_certified() {
             0.05,
         ),
     ];
+    assert_certified(&calls);
+}
+
+/// Calls of the same distribution (`budget_misses` on the seed named) that session 11's code
+/// left uncertified: crawls of the primal method near the attainable set, finished by the
+/// forward search of a crawl (49567, 461359) or by the primal steps from the wrench dual's
+/// worse point (313134); and one session 11's code certified that the forward search alone
+/// loses (1271187: it moved the primal point to where the wrench dual, started from it, fell
+/// short of its quadratic region in its 8 steps; the primal steps from the dual's point then
+/// certify it). Each is certified, at least as good as Clarabel's point to 1e-6, and KKT-tight.
+#[test]
+fn the_calls_session_11_left_uncertified_are_certified() {
+    let calls: [Call; 4] = [
+        // call 49567 of seed 11590119
+        (
+            [
+                -2.165693315748558,
+                -2.5592635574616796,
+                50.08012723244929,
+                -0.08141465350217059,
+                0.2592538644511886,
+                0.15085541185150686,
+            ],
+            [
+                -0.34859628132280873,
+                1.7863662419875457,
+                -1.183405845540775,
+                0.5350982227119179,
+                -0.18711396761533639,
+                -2.01469737860791,
+            ],
+            0.05,
+        ),
+        // call 461359 of seed 11590119
+        (
+            [
+                -4.7506918490731085,
+                1.2627260861416412,
+                48.12958852911632,
+                -0.08728180409713626,
+                -0.1731099201075752,
+                -0.4882531684545136,
+            ],
+            [
+                -1.194836656404704,
+                1.8356541899002439,
+                -0.1871051666518202,
+                2.408712758182194,
+                0.09058225994681379,
+                0.6857415163612739,
+            ],
+            0.05,
+        ),
+        // call 313134 of seed 404
+        (
+            [
+                -4.890406666902524,
+                3.62881462790312,
+                49.103262910299314,
+                0.28621159228022364,
+                -0.09945817761731714,
+                0.41043932595165067,
+            ],
+            [
+                2.770888628373031,
+                -0.47291624706980695,
+                -1.0366151653665656,
+                1.2235034931224202,
+                -1.0509187527943056,
+                0.980833119341245,
+            ],
+            0.05,
+        ),
+        // call 1271187 of seed 7
+        (
+            [
+                4.9233038113614676,
+                -4.358929023380571,
+                42.52142236430653,
+                -0.05382033020872323,
+                -0.14265942830456724,
+                -0.19551619725309013,
+            ],
+            [
+                -2.6274741584567245,
+                -0.26547643468268234,
+                1.3252908355080244,
+                -2.2284319273348494,
+                -0.3392081941761669,
+                0.8716516182849325,
+            ],
+            0.05,
+        ),
+    ];
+    assert_certified(&calls);
+}
+
+/// A wrench, the previous tilts (rad) and `dt` (s): one call of `budget_misses`.
+type Call = ([f64; 6], [f64; 6], f64);
+
+/// Each call is certified within the work budget, KKT-tight (1e-6) and, where Clarabel is
+/// built, at least as good as its point to 1e-6 relative.
+fn assert_certified(calls: &[Call]) {
     let v = Vehicle::bodie2019();
     for (k, (w, tilts, dt)) in calls.iter().enumerate() {
         let settings = AllocatorSettings {
