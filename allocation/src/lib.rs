@@ -186,43 +186,52 @@
 //! whatever the data: the budget's `B` units bought at the costliest phases' price first,
 //! none past a phase's cap (the wrench dual runs once and can spend 88 units only). `omav
 //! bench` measures every term (each phase alone, [`Realtime::run_phase`]): 41-43 us on the
-//! paper's vehicle on an AMD EPYC VM (session 11; the weights of session 6, calibrated on
-//! another machine kind, read 58-64 us there with every unit at the costliest phase's
-//! price). The budget leaves a margin of 1.44 over the hardest call measured there (499
-//! units of `omav bench`'s 120,000 calls, reported as `max_work_used`; 596 before session
-//! 11 sent the primal method's crawls to the wrench dual, 680 before the sweeps' arithmetic
+//! paper's vehicle on an AMD EPYC VM (sessions 11 and 12; the weights of session 6,
+//! calibrated on another machine kind, read 58-64 us there with every unit at the costliest
+//! phase's price). The budget leaves a margin of 1.58 over the hardest call measured there
+//! (455 units of `omav bench`'s 120,000 calls, reported as `max_work_used`; 499 before
+//! session 12 polished the wrench dual's worse point, 596 before session 11 sent the primal
+//! method's crawls to the wrench dual, 680 before the sweeps' arithmetic
 //! of session 9; 318 of the certified tests', which assert a quarter in reserve); a call
 //! that would need more returns its best feasible point as `MaxIterations` (none in the
 //! bench, its `budget_capped_calls`, or the tests; `the_work_budget_bounds_every_call` shows
 //! that a small budget binds and stays feasible). Rarer calls do need more. On 12,000,000
 //! random calls of the agreement test's distribution (all directions, 5 to 1000 N, random
 //! previous tilts, with and without the rate limit; `cargo run --release -p omav-sim
-//! --example budget_misses -- 2000000 [budget] [vehicle.toml|-] [seed]`, six seeds), 23
-//! used up to 719 units and ended uncertified, 21 of them rate-limited (`dt` 50 ms): 8, all
-//! rate-limited calls near the attainable set, more than 1e-6 above Clarabel's objective (at
-//! most 5.0e-2 of an objective of about 3.4e-4, the regularization's scale; that call's
-//! wrench error 0.27 N against Clarabel's 0.25 N), the rest at or below it. Before session 11, 145 and 35 (the
-//! test `the_calls_session_10_left_uncertified_are_certified` replays five); the causes
-//! it removed: a primal run that crawled to its cap skipped the wrench dual; the wrench
-//! dual's search failed on Newton steps far longer than weak duality allows (it now starts
-//! inside that room, `Phi + F(best point)`); the wrench dual's uncertified but better point
-//! was dropped (now polished by primal steps); certificates asked for gaps below the
-//! objective's own rounding ([`ReferenceProblem`]'s tolerance now adds `4 eps sum_k |W r|_k
-//! (|w_k| + sum_j |A_kj| f_max_j)`, capped at `1e-9 F`); and the primal method stopped where
-//! its bound (M2) could not certify (it now takes one more full step there). Those left are
-//! primal crawls (30 steps at a reduced gradient that stays put, the arc multiplier's
-//! curvature far above the restricted problem's) whose wrench dual also fails (scaling that
-//! curvature down once a run crawls left 39 instead of 50 misses in 24,000,000 calls but made
-//! the bench's p99.9 5-12% slower; doubling the full step while F falls after a crawling
-//! step, within the blocking constraints, left 15-17 instead of 23 (3 instead of 8 above
-//! 1e-6) but cost 0.9% more instructions on the saturated calls, whose paths it did not
-//! change, and 1.2-1.6% on the bench's active p50; the same search projected onto the sets,
-//! in a cold function, left 18 and, on a second 12,000,000, 17 instead of 25, for 0.3% more
-//! instructions, +0.75% on active p50 and +3% on active p99 in five interleaved runs: none
-//! kept yet). A budget of 1,000 units leaves 2 of the
-//! 12,000,000 (one 7.8e-4 above Clarabel; the most used, 999), but (B1) would then read about
-//! 57 us. On the eight-group vehicle 1 of 1,000,000 (12 before; 1.8e-4 above), on the
-//! quadrotor and the fixed-tilt hexarotor none.
+//! --example budget_misses -- 2000000 [budget] [vehicle.toml|-] [seed]`, six seeds), 11
+//! used up to 716 units and ended uncertified (12 on a second six seeds, 101 to 606), 15 of
+//! the 23 rate-limited (`dt` 50 ms): 6 of the 23 (5 rate-limited) more than 1e-6 above
+//! Clarabel's objective (at most 1.5e-2, of an objective of the regularization's scale; that
+//! call's wrench error 0.17 N against Clarabel's 0.18 N), the rest at or below it. Session
+//! 11's code left 23 and 25 (8 and 6 above 1e-6, at most 5.0e-2 and 1.7e-1), session 10's 145
+//! on the first six seeds (the tests `the_calls_session_10_left_uncertified_are_certified` and
+//! `..._session_11_...` replay nine). Session 11 removed five causes: a primal run that
+//! crawled to its cap skipped the wrench dual; the wrench dual's search failed on Newton
+//! steps far longer than weak duality allows (it now starts inside that room, `Phi + F(best
+//! point)`); the wrench dual's uncertified but better point was dropped (now polished by
+//! primal steps); certificates asked for gaps below the objective's own rounding
+//! ([`ReferenceProblem`]'s tolerance now adds `4 eps sum_k |W r|_k (|w_k| + sum_j |A_kj|
+//! f_max_j)`, capped at `1e-9 F`); and the primal method stopped where its bound (M2) could
+//! not certify (it now takes one more full step there). Session 12 two more: the primal
+//! method's crawls (full Newton steps of 1/80 of the way, the arc multiplier's curvature far
+//! above the restricted problem's) now get a forward search after two crawling steps in a
+//! row (the full step doubled while `F` falls, up to 64 Newton steps, projected onto the
+//! sets); and near the attainable set (`F` below `lambda sum_i r_i^2 / 2`) the wrench dual's
+//! worse point is polished too (its groups often sit where the optimum's do while its `1 /
+//! lambda` scale throws their forces off), the primal point kept unless the polish beats it.
+//! Cost: 0.4% more instructions on the bench's saturated calls, whose paths they barely
+//! change; in eight interleaved `omav bench` runs, p50 on active calls 2.52 -> 2.56 us and p99
+//! 4.66 -> 4.79 us, while the hardest bench call needs 455 units instead of 499. Those left
+//! are crawls whose wrench dual, from the crawl's point, falls a step or two short of its
+//! quadratic region within its 8 steps (a cap of 12 steps instead left 13 and 12 with the
+//! forward search alone, 11 and 11 with the polish too, against 11 and 12 with 8: not kept,
+//! it would raise (B1); session 11's curvature scaling of crawls and parabolic backtracking
+//! in the wrench dual each certified more calls than the code of then, at more cost to the
+//! bench's tail). A budget of 1,000 units leaves 1 of the first 12,000,000 (below
+//! Clarabel's objective; the most used, 997), but (B1) would then read about 57 us. On the
+//! eight-group vehicle, 1,000,000 calls on each of four seeds: 2 misses (1 with session 11's
+//! code), the most units one call used 886-1019 (949-1012); on the quadrotor and the
+//! fixed-tilt hexarotor none.
 //!
 //! **Why this method.** The dual methods we tried first converge slowly or cycle when many
 //! groups saturate: the dual of the wrench (one variable per wrench component) is nearly

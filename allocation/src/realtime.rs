@@ -57,9 +57,10 @@ const WRENCH_DUAL_ITERATIONS: u32 = 8;
 /// only the steps the work left affords (the wrench dual, the dual active set and the
 /// interior point none at all when it affords none), so one call's work is bounded by the
 /// budget whatever the data; past it the best feasible point is returned as
-/// [`Status::MaxIterations`]. The budget leaves a margin of 1.44 over the hardest call
-/// measured on the paper's vehicle (499 units in `omav bench`'s 120,000 calls, its
-/// `max_work_used`; 596 before session 11, 680 before session 9 moved that call's path by
+/// [`Status::MaxIterations`]. The budget leaves a margin of 1.58 over the hardest call
+/// measured on the paper's vehicle (455 units in `omav bench`'s 120,000 calls, its
+/// `max_work_used`; 499 before session 12's polish of the wrench dual's worse point, 596
+/// before session 11, 680 before session 9 moved that call's path by
 /// rounding; 318 in the certified tests, which assert a quarter in reserve).
 const WORK_MIN: u32 = 720;
 const WORK_PER_GROUP: u32 = 150;
