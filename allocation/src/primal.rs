@@ -53,9 +53,9 @@ const SLOW_REDUCED: f64 = 0.1;
 /// the primal steps from the wrench dual's worse point (`Realtime::solve_active`) 48 -> 23 and
 /// 14 -> 6; 0.4% more instructions on the bench's saturated calls (callgrind,
 /// `saturated_calls 10000`: 263.8M -> 264.9M), whose paths it barely changes (136,746 ->
-/// 136,727 iterations on 40,000). Triggered
-/// after one crawling step (variant 2 of session 11) it cost more and certified fewer; on
-/// the existing slow-step count (`SLOW_DECREASE`), after one or two slow steps, 48 -> 38.
+/// 136,727 iterations on 40,000). Triggered after one crawling step (variant 2 of session 11)
+/// it cost more and certified fewer; on the existing slow-step count (`SLOW_DECREASE`), after
+/// one or two slow steps, 48 -> 37-38.
 const CRAWL_DEC: f64 = 1e-2;
 const CRAWL_RATIO: f64 = 0.5;
 const FORWARD_MAX: f64 = 64.0;

@@ -1367,12 +1367,15 @@ mod tests {
 
     /// The certificates' rounding allowance covers the rounding of `F` itself: `F` summed in
     /// the opposite order over the columns differs from [`ReferenceProblem::objective_solver`]
-    /// by less than the allowance (forces of 10 to 1000 N, points on and inside the sets), and
-    /// the allowance never exceeds its cap, `1e-9 F`.
+    /// by less than the allowance (forces of 10 to 1000 N, points on and inside the sets); the
+    /// estimate stays strictly below its cap, `1e-9 F`, on all these calls (the cap only
+    /// guards far-off data), and it is not loose: its median over the differences is below
+    /// 100 (measured: 31, the least 5.3, over 1,333 calls that round differently).
     #[test]
     fn the_rounding_allowance_covers_the_objectives_rounding_within_its_cap() {
         let mut sym = uniform(0x70_1e);
         let mut covered = 0;
+        let mut ratios = vec![];
         for (name, v) in vehicles() {
             let mut p = ReferenceProblem::new(&v, &AllocatorSettings::default()).unwrap();
             let out = p.new_output();
@@ -1402,17 +1405,26 @@ mod tests {
                 }
                 let allowance = p.tolerance(0.0, 0.0, f, &wr, &w);
                 assert!(
-                    allowance <= 1e-9 * f.abs(),
-                    "{name} call {k}: {allowance} vs F {f}"
+                    allowance < ROUNDING_CAP * f.abs(),
+                    "{name} call {k}: the allowance {allowance} reached its cap (F {f})"
                 );
                 assert!(
                     (f - f2).abs() <= allowance,
                     "{name} call {k}: F {f} and {f2} differ by more than {allowance}"
                 );
-                covered += usize::from(f != f2);
+                if f != f2 {
+                    covered += 1;
+                    ratios.push(allowance / (f - f2).abs());
+                }
             }
         }
         // The two orders do round differently: the check is not vacuous.
         assert!(covered > 100, "only {covered} calls rounded differently");
+        ratios.sort_by(f64::total_cmp);
+        let median = ratios[ratios.len() / 2];
+        assert!(
+            median < 100.0,
+            "the allowance is {median} times the rounding (median)"
+        );
     }
 }

@@ -950,7 +950,7 @@ impl Realtime {
                 // often sit where the optimum's do while its 1 / lambda scale throws their
                 // forces off (traced, call 313134 of `budget_misses`' seed 404: F 2.3 against
                 // the primal's crawl at 7.0e-4, Clarabel's 6.03e-4; four primal steps from the
-                // dual's point, 6.40e-4, and the dual active set then certified it); the
+                // dual's point, 6.40e-4, from where the fallbacks certified it); the
                 // primal point is kept unless they beat it. Farther out the dual's worse point
                 // is far from the optimum's (traced on the eight-group vehicle: F 1.3 to 3e5
                 // times the primal's) and its polish only spent the budget.
