@@ -377,7 +377,10 @@ impl Realtime {
             Phase::Start | Phase::WrenchDual | Phase::Primal => {
                 self.primal.sweep(&self.problem, w, START_SWEEPS);
                 let steps = match phase {
-                    Phase::WrenchDual => self.wrench_dual_from_primal(w).1,
+                    Phase::WrenchDual => {
+                        let f = self.problem.objective_solver(&self.primal.y, w);
+                        self.wrench_dual_from_primal(w, f).1
+                    }
                     Phase::Primal => {
                         let limits = self.limits(self.primal_iterations);
                         self.primal.solve(&self.problem, w, limits, blocks).1
@@ -907,7 +910,7 @@ impl Realtime {
         let wd_first_free = f_start >= WRENCH_DUAL_TRIGGER * lambda_scale;
         if !wd_first_free {
             // An attainable wrench or nearly so: the wrench dual first.
-            let (ok, it) = self.wrench_dual_from_primal(w);
+            let (ok, it) = self.wrench_dual_from_primal(w, f_start);
             iterations += it;
             if ok {
                 return (Status::Solved, iterations, Certificate::DualGap);
@@ -933,12 +936,12 @@ impl Realtime {
             // spent the rest of the budget on the other fallbacks; that call count is not
             // reproducible by a shipped command, its outcome is (`budget_misses`, and call
             // 291707 of `certified::the_calls_session_10_left_uncertified_are_certified`).
-            let (ok, it) = self.wrench_dual_from_primal(w);
+            let f_primal = self.problem.objective_solver(&self.primal.y, w);
+            let (ok, it) = self.wrench_dual_from_primal(w, f_primal);
             iterations += it;
             if ok {
                 return (Status::Solved, iterations, Certificate::DualGap);
             }
-            let f_primal = self.problem.objective_solver(&self.primal.y, w);
             let f_wd = self.problem.objective_solver(&self.y, w);
             if it > 0 && (f_wd < f_primal || f_primal < lambda_scale) {
                 // The wrench dual ended without certifying its point: a few primal steps from
@@ -1119,7 +1122,7 @@ impl Realtime {
     /// The wrench dual from the primal method's current point into `self.y` (projected onto
     /// the sets: a rounding move); a certified point becomes the next call's warm start.
     /// Returns whether it certified and its steps.
-    fn wrench_dual_from_primal(&mut self, w: &Vec6) -> (bool, u32) {
+    fn wrench_dual_from_primal(&mut self, w: &Vec6, f_primal: f64) -> (bool, u32) {
         let cap = self.affordable(WRENCH_DUAL_ITERATIONS, WRENCH_DUAL_WORK);
         if cap == 0 {
             return (false, 0);
@@ -1129,7 +1132,7 @@ impl Realtime {
             &self.problem,
             &self.g_blocks,
             w,
-            &self.primal.y,
+            (&self.primal.y, f_primal),
             limits,
             &mut self.y,
             &mut self.y_try,
@@ -1542,7 +1545,7 @@ mod tests {
                             p,
                             &rt.g_blocks,
                             &w,
-                            &start,
+                            (&start, f_start),
                             limits,
                             &mut rt.y,
                             &mut rt.y_try,

@@ -156,16 +156,16 @@ fn start(p: &ReferenceProblem, y: &[f64]) -> Option<Vec6> {
     Some(n)
 }
 
-/// Semi-smooth Newton on (D1) from the start the primal point `y_start` gives, at most
-/// `limits.max_it` steps, each backtracked on `Phi` (a step that moves `Phi` at its rounding
-/// level only is taken when it halves the gap). Writes the last `y(n)` into `y` (feasible);
+/// Semi-smooth Newton on (D1) from the start the primal point `y_start` (its `F`, `f_start`)
+/// gives, at most `limits.max_it` steps, each backtracked on `Phi` (a step that moves `Phi`
+/// at its rounding level only is taken when it halves the gap). Writes the last `y(n)` into `y` (feasible);
 /// returns whether it is certified (gap (D3) below `tol_abs + tol_rel F` and the reduced
 /// gradient below `KKT_REL` of its scale) and the steps taken.
 pub(crate) fn solve(
     p: &ReferenceProblem,
     g_blocks: &[Mat6],
     w: &Vec6,
-    y_start: &[f64],
+    (y_start, f_start): (&[f64], f64),
     limits: Limits,
     y: &mut [f64],
     y_try: &mut [f64],
@@ -179,7 +179,7 @@ pub(crate) fn solve(
     let mut iterations = 0;
     // An upper bound on F*: the least objective of the feasible points seen (the start's, then
     // each y(n)).
-    let mut f_upper = p.objective_solver(y_start, w);
+    let mut f_upper = f_start;
     loop {
         let g = gap(p, &e.grad);
         let (f, wr) = p.objective_and_residual(y, w);
