@@ -106,6 +106,9 @@ pub(crate) enum PrimalOutcome {
     Certified,
     /// The restricted problem is solved and no multiplier is negative: KKT to tolerance.
     Optimal,
+    /// As `Optimal`, at a point where the bound (M2) was computed and did not certify (so
+    /// the caller need not compute it again).
+    Unproven,
     /// The cap was hit (the point is feasible and better than the start).
     Capped,
     /// A factorization failed.
@@ -995,7 +998,12 @@ impl Primal {
                     true
                 });
             if solved && !polish {
-                return (PrimalOutcome::Optimal, iterations);
+                let outcome = if bound_failed {
+                    PrimalOutcome::Unproven
+                } else {
+                    PrimalOutcome::Optimal
+                };
+                return (outcome, iterations);
             }
             polished |= polish;
             if iterations >= max_it {
@@ -1111,7 +1119,7 @@ impl Primal {
             // A constraint blocks the step: first try the whole step projected onto the sets
             // (it may settle several groups at once); it must decrease F like a Newton step.
             if polish && alpha_max < 1.0 {
-                return (PrimalOutcome::Optimal, iterations);
+                return (PrimalOutcome::Unproven, iterations);
             }
             if alpha_max < 1.0 {
                 self.retract::<NG>(p, 1.0);
@@ -1193,7 +1201,12 @@ impl Primal {
             if !accepted {
                 // No decrease at all: the restricted problem is solved to rounding.
                 if !self.release::<NG>(p) {
-                    return (PrimalOutcome::Optimal, iterations);
+                    let outcome = if polish {
+                        PrimalOutcome::Unproven
+                    } else {
+                        PrimalOutcome::Optimal
+                    };
+                    return (outcome, iterations);
                 }
                 continue;
             }

@@ -1158,7 +1158,7 @@ impl Realtime {
                     .tolerance(self.tol_abs, self.tol_rel, f, &wr, w);
                 self.primal.gap_bound(&self.problem, &self.g_blocks, tol) <= tol
             }
-            PrimalOutcome::Capped | PrimalOutcome::Numerical => false,
+            PrimalOutcome::Unproven | PrimalOutcome::Capped | PrimalOutcome::Numerical => false,
         }
     }
 
