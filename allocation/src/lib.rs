@@ -221,7 +221,8 @@
 //! lambda` scale throws their forces off), the primal point kept unless the polish beats it.
 //! Cost: 0.4% more instructions on the bench's saturated calls, whose paths they barely
 //! change; in eight interleaved `omav bench` runs, p50 on active calls 2.52 -> 2.56 us and p99
-//! 4.66 -> 4.79 us, while the hardest bench call needs 455 units instead of 499. Those left
+//! 4.66 -> 4.79 us (with two evaluations saved elsewhere, eight more: median pair ratios 1.008
+//! and 1.010), while the hardest bench call needs 455 units instead of 499. Those left
 //! are crawls whose wrench dual, from the crawl's point, falls a step or two short of its
 //! quadratic region within its 8 steps (a cap of 12 steps instead left 13 and 12 with the
 //! forward search alone, 11 and 11 with the polish too, against 11 and 12 with 8: not kept,
