@@ -942,8 +942,9 @@ impl Realtime {
             if ok {
                 return (Status::Solved, iterations, Certificate::DualGap);
             }
-            let f_wd = self.problem.objective_solver(&self.y, w);
-            if it > 0 && (f_wd < f_primal || f_primal < lambda_scale) {
+            if it > 0
+                && (f_primal < lambda_scale || self.problem.objective_solver(&self.y, w) < f_primal)
+            {
                 // The wrench dual ended without certifying its point: a few primal steps from
                 // there. Where that point is better (its KKT test bounds the residual by the
                 // dual's gradient, looser than the primal's; or its cap) they certify it
