@@ -159,8 +159,8 @@ fn start(p: &ReferenceProblem, y: &[f64]) -> Option<Vec6> {
 /// Semi-smooth Newton on (D1) from the start the primal point `y_start` (its `F`, `f_start`)
 /// gives, at most `limits.max_it` steps, each backtracked on `Phi` (a step that moves `Phi`
 /// at its rounding level only is taken when it halves the gap). Writes the last `y(n)` into
-/// `y` (feasible); returns whether it is certified (gap (D3) below `tol_abs + tol_rel F` and the reduced
-/// gradient below `KKT_REL` of its scale) and the steps taken.
+/// `y` (feasible); returns whether it is certified (gap (D3) below `tol_abs + tol_rel F` and
+/// the reduced gradient below `KKT_REL` of its scale) and the steps taken.
 pub(crate) fn solve(
     p: &ReferenceProblem,
     g_blocks: &[Mat6],
