@@ -228,7 +228,9 @@
 //! forward search alone, 11 and 11 with the polish too, against 11 and 12 with 8: not kept,
 //! it would raise (B1); session 11's curvature scaling of crawls and parabolic backtracking
 //! in the wrench dual each certified more calls than the code of then, at more cost to the
-//! bench's tail). A budget of 1,000 units leaves 1 of the first 12,000,000 (below
+//! bench's tail; the backtracking again in session 12, on top of the changes above: 16
+//! instead of 23 misses, but p99 on the bench's active calls x1.09 and p99.9 x1.04 in six
+//! interleaved runs, and limited to calls near the attainable set, 22). A budget of 1,000 units leaves 1 of the first 12,000,000 (below
 //! Clarabel's objective; the most used, 997), but (B1) would then read about 57 us. On the
 //! eight-group vehicle, 1,000,000 calls on each of four seeds: 2 misses (1 with session 11's
 //! code), the most units one call used 886-1019 (949-1012); on the quadrotor and the
