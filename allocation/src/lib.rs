@@ -192,7 +192,7 @@
 //! (455 units of `omav bench`'s 120,000 calls, reported as `max_work_used`; 499 before
 //! session 12 polished the wrench dual's worse point, 596 before session 11 sent the primal
 //! method's crawls to the wrench dual, 680 before the sweeps' arithmetic
-//! of session 9; 318 of the certified tests', which assert a quarter in reserve); a call
+//! of session 9; 327 of the certified tests', which assert a quarter in reserve); a call
 //! that would need more returns its best feasible point as `MaxIterations` (none in the
 //! bench, its `budget_capped_calls`, or the tests; `the_work_budget_bounds_every_call` shows
 //! that a small budget binds and stays feasible). Rarer calls do need more. On 12,000,000

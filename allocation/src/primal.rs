@@ -350,7 +350,8 @@ pub(crate) struct Primal {
     dy: Vec<[f64; 2]>,
     /// Per group, the step at which the Newton step first leaves its piece, and the mode there.
     group_block: Vec<(f64, PMode)>,
-    /// The second-order correction's step (restricted variables) and point.
+    /// The second-order correction's step (restricted variables) and point; the point is also
+    /// the forward search's best trial ([`Self::forward`]).
     soc_step: Vec<f64>,
     soc_y: Vec<f64>,
     /// `A^T W A + lambda I` as 12 x 12 rows for six groups (set by [`Self::set_hessian`]).

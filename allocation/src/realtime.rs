@@ -61,7 +61,7 @@ const WRENCH_DUAL_ITERATIONS: u32 = 8;
 /// measured on the paper's vehicle (455 units in `omav bench`'s 120,000 calls, its
 /// `max_work_used`; 499 before session 12's polish of the wrench dual's worse point, 596
 /// before session 11, 680 before session 9 moved that call's path by
-/// rounding; 318 in the certified tests, which assert a quarter in reserve).
+/// rounding; 327 in the certified tests, which assert a quarter in reserve).
 const WORK_MIN: u32 = 720;
 const WORK_PER_GROUP: u32 = 150;
 const WORK_LESS: u32 = 180;

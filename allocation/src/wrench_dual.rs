@@ -159,8 +159,9 @@ fn start(p: &ReferenceProblem, y: &[f64]) -> Option<Vec6> {
 /// Semi-smooth Newton on (D1) from the start the primal point `y_start` (its `F`, `f_start`)
 /// gives, at most `limits.max_it` steps, each backtracked on `Phi` (a step that moves `Phi`
 /// at its rounding level only is taken when it halves the gap). Writes the last `y(n)` into
-/// `y` (feasible); returns whether it is certified (gap (D3) below `tol_abs + tol_rel F` and
-/// the reduced gradient below `KKT_REL` of its scale) and the steps taken.
+/// `y` (feasible); returns whether it is certified (gap (D3) below the call's tolerance,
+/// [`ReferenceProblem::tolerance`], and the reduced gradient below `KKT_REL` of its scale) and
+/// the steps taken.
 pub(crate) fn solve(
     p: &ReferenceProblem,
     g_blocks: &[Mat6],
@@ -185,7 +186,7 @@ pub(crate) fn solve(
         let (f, wr) = p.objective_and_residual(y, w);
         f_upper = f_upper.min(f);
         if g <= p.tolerance(limits.tol_abs, limits.tol_rel, f, &wr, w)
-            && kkt_tight(p, w, y, &e.grad)
+            && kkt_tight(p, y, &wr, &e.grad)
         {
             return (true, iterations);
         }
@@ -241,8 +242,7 @@ pub(crate) fn solve(
 /// scale. `W (A y - w) = n - W grad Phi`, so `-grad_i F` is a normal of `C_i` at `y_i` plus
 /// `A_i^T W grad Phi`, and the residual (the tangent-cone part of `-grad F`) is at most
 /// `|A_i^T W grad Phi|` per group.
-fn kkt_tight(p: &ReferenceProblem, w: &Vec6, y: &[f64], grad: &Vec6) -> bool {
-    let (_, wr) = p.objective_and_residual(y, w);
+fn kkt_tight(p: &ReferenceProblem, y: &[f64], wr: &Vec6, grad: &Vec6) -> bool {
     let mut wg = [0.0; 6];
     for k in 0..6 {
         wg[k] = p.w[k] * grad[k];
@@ -251,7 +251,7 @@ fn kkt_tight(p: &ReferenceProblem, w: &Vec6, y: &[f64], grad: &Vec6) -> bool {
     for i in 0..p.group_count() {
         let (c0, c1) = (&p.cols[2 * i], &p.cols[2 * i + 1]);
         let r = columns_dot(c0, c1, &wg);
-        let a = columns_dot(c0, c1, &wr);
+        let a = columns_dot(c0, c1, wr);
         let yi = [y[2 * i], y[2 * i + 1]];
         worst = worst.max(sqrt(r[0] * r[0] + r[1] * r[1]));
         scale = scale

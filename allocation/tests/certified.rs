@@ -80,9 +80,10 @@ fn check(v: &Vehicle, calls: usize, min_active: usize) {
         }
         // The work budget is a bound, not a limit these calls reach: the hardest keeps a
         // quarter of it in reserve (measured, the most units per vehicle without / with the
-        // rate limit: the paper's 318 / 217 of 720, the fixed-tilt hexarotor 61 / 51, the
-        // quadrotor 116 / 51 of 720, the eight-group vehicle 327 / 285 of 1020; 318 / 462 and
-        // 327 / 472 before session 11's wrench dual after a crawl to the cap; with the
+        // rate limit: the paper's 327 / 217 of 720, the fixed-tilt hexarotor 61 / 51, the
+        // quadrotor 116 / 51 of 720, the eight-group vehicle 327 / 285 of 1020; the paper's
+        // 318 / 217 before session 12's forward search of crawls; 318 / 462 and 327 / 472
+        // before session 11's wrench dual after a crawl to the cap; with the
         // session-6 weights 303 / 396, 61 / 51, 107 / 51 and 315 / 406).
         assert!(
             4 * most_work <= 3 * budget,

@@ -2,8 +2,8 @@
 //! the allocation crate's agreement test (`realtime_matches_clarabel_everywhere`): a wrench
 //! direction uniform in the cube, force scale 5, 30, 100 or 1000 N around hover (torques a
 //! tenth of it, N m), previous tilts uniform in [-3, 3] rad (clipped to each group's range),
-//! and `dt` 0, 4 ms or 50 ms, on the paper's vehicle or one from a file. For each call that ends otherwise than `Solved` or `Saturated` it
-//! prints its status, the work it used, its signed objective gap against Clarabel on the same
+//! and `dt` 0, 4 ms or 50 ms, on the paper's vehicle or one from a file. For each call that
+//! ends otherwise than `Solved` or `Saturated` it prints its status, the work it used, its signed objective gap against Clarabel on the same
 //! call, its constraint violation and its wrench error beside Clarabel's (the largest
 //! component of the unallocated wrench).
 //!
