@@ -379,7 +379,7 @@ impl Realtime {
                 let steps = match phase {
                     Phase::WrenchDual => {
                         let f = self.problem.objective_solver(&self.primal.y, w);
-                        self.wrench_dual_from_primal(w, f).1
+                        self.wrench_dual_from_primal(w, f, false).1
                     }
                     Phase::Primal => {
                         let limits = self.limits(self.primal_iterations);
@@ -910,7 +910,7 @@ impl Realtime {
         let wd_first_free = f_start >= WRENCH_DUAL_TRIGGER * lambda_scale;
         if !wd_first_free {
             // An attainable wrench or nearly so: the wrench dual first.
-            let (ok, it) = self.wrench_dual_from_primal(w, f_start);
+            let (ok, it) = self.wrench_dual_from_primal(w, f_start, false);
             iterations += it;
             if ok {
                 return (Status::Solved, iterations, Certificate::DualGap);
@@ -937,7 +937,7 @@ impl Realtime {
             // reproducible by a shipped command, its outcome is (`budget_misses`, and call
             // 291707 of `certified::the_calls_session_10_left_uncertified_are_certified`).
             let f_primal = self.problem.objective_solver(&self.primal.y, w);
-            let (ok, it) = self.wrench_dual_from_primal(w, f_primal);
+            let (ok, it) = self.wrench_dual_from_primal(w, f_primal, true);
             iterations += it;
             if ok {
                 return (Status::Solved, iterations, Certificate::DualGap);
@@ -1122,8 +1122,14 @@ impl Realtime {
 
     /// The wrench dual from the primal method's current point into `self.y` (projected onto
     /// the sets: a rounding move); a certified point becomes the next call's warm start.
-    /// Returns whether it certified and its steps.
-    fn wrench_dual_from_primal(&mut self, w: &Vec6, f_primal: f64) -> (bool, u32) {
+    /// Returns whether it certified and its steps. `after_crawl`: the primal method crawled
+    /// first ([`wrench_dual::Start::after_crawl`]).
+    fn wrench_dual_from_primal(
+        &mut self,
+        w: &Vec6,
+        f_primal: f64,
+        after_crawl: bool,
+    ) -> (bool, u32) {
         let cap = self.affordable(WRENCH_DUAL_ITERATIONS, WRENCH_DUAL_WORK);
         if cap == 0 {
             return (false, 0);
@@ -1133,7 +1139,11 @@ impl Realtime {
             &self.problem,
             &self.g_blocks,
             w,
-            (&self.primal.y, f_primal),
+            wrench_dual::Start {
+                y: &self.primal.y,
+                f: f_primal,
+                after_crawl,
+            },
             limits,
             &mut self.y,
             &mut self.y_try,
@@ -1546,7 +1556,11 @@ mod tests {
                             p,
                             &rt.g_blocks,
                             &w,
-                            (&start, f_start),
+                            wrench_dual::Start {
+                                y: &start,
+                                f: f_start,
+                                after_crawl: false,
+                            },
                             limits,
                             &mut rt.y,
                             &mut rt.y_try,

@@ -27,6 +27,9 @@ use omav_model::math::sqrt;
 /// Backtracking halvings per Newton step (a step that needs more ends the run: measured, 20
 /// let the failing runs of calls farther from attainable cost more than they saved).
 const LINE_SEARCH_MAX: u32 = 8;
+/// Trials at a parabola's minimizer after the halvings failed, in a run after a primal crawl
+/// (see [`Start::after_crawl`]).
+const PARABOLIC_TRIES: u32 = 4;
 /// The reduced gradient a certified point leaves, relative to the gradient's scale (as the
 /// primal method's).
 const KKT_REL: f64 = 1e-7;
@@ -156,21 +159,45 @@ fn start(p: &ReferenceProblem, y: &[f64]) -> Option<Vec6> {
     Some(n)
 }
 
-/// Semi-smooth Newton on (D1) from the start the primal point `y_start` (its `F`, `f_start`)
-/// gives, at most `limits.max_it` steps, each backtracked on `Phi` (a step that moves `Phi`
-/// at its rounding level only is taken when it halves the gap). Writes the last `y(n)` into
-/// `y` (feasible); returns whether it is certified (gap (D3) below the call's tolerance,
-/// [`ReferenceProblem::tolerance`], and the reduced gradient below `KKT_REL` of its scale) and
-/// the steps taken.
+/// Where a run of the wrench dual starts.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Start<'a> {
+    /// The primal point (feasible) whose `y(n)` the start `n` reproduces best.
+    pub y: &'a [f64],
+    /// Its objective `F`.
+    pub f: f64,
+    /// The run follows a primal crawl: a step whose halvings fail then tries the minimizer
+    /// of the parabola through `Phi(0)`, `Phi'(0)` and the last rejected trial (up to
+    /// `PARABOLIC_TRIES` times) before the run ends. Traced on call 852088 of `budget_misses`'
+    /// seed 7: `Phi` curves along the step where the semi-smooth Hessian sees no curvature
+    /// (about 0.84 there), and the eighth halving was still 3.5 times the minimizer. Not in
+    /// the run before the primal method, where a failed search hands the call to the primal
+    /// method early: with the trials there too (near the attainable set), 100,000 calls of
+    /// the bench's smooth sequence took 4,673 more work units (268 changed, most now running
+    /// the dual to its cap), and six interleaved `omav bench` runs read p99 on active calls
+    /// x1.09 and p99.9 x1.13.
+    pub after_crawl: bool,
+}
+
+/// Semi-smooth Newton on (D1) from `start`, at most `limits.max_it` steps, each backtracked
+/// on `Phi` (a step that moves `Phi` at its rounding level only is taken when it halves the
+/// gap). Writes the last `y(n)` into `y` (feasible); returns whether it is certified (gap
+/// (D3) below the call's tolerance, [`ReferenceProblem::tolerance`], and the reduced gradient
+/// below `KKT_REL` of its scale) and the steps taken.
 pub(crate) fn solve(
     p: &ReferenceProblem,
     g_blocks: &[Mat6],
     w: &Vec6,
-    (y_start, f_start): (&[f64], f64),
+    start_at: Start<'_>,
     limits: Limits,
     y: &mut [f64],
     y_try: &mut [f64],
 ) -> (bool, u32) {
+    let Start {
+        y: y_start,
+        f: f_start,
+        after_crawl,
+    } = start_at;
     let Some(mut n) = start(p, y_start) else {
         return (false, 0);
     };
@@ -181,6 +208,11 @@ pub(crate) fn solve(
     // An upper bound on F*: the least objective of the feasible points seen (the start's, then
     // each y(n)).
     let mut f_upper = f_start;
+    let trials = if after_crawl {
+        LINE_SEARCH_MAX + PARABOLIC_TRIES
+    } else {
+        LINE_SEARCH_MAX
+    };
     loop {
         let g = gap(p, &e.grad);
         let (f, wr) = p.objective_and_residual(y, w);
@@ -215,7 +247,21 @@ pub(crate) fn solve(
             1.0
         };
         let mut accepted = false;
-        for _ in 0..LINE_SEARCH_MAX {
+        // The last rejected trial's step and Phi.
+        let mut rejected = None;
+        for trial in 0..trials {
+            if trial >= LINE_SEARCH_MAX {
+                // The halvings failed (see `Start::after_crawl`): the minimizer of the
+                // parabola through Phi(0), Phi'(0) and the last rejected trial, at least a
+                // hundredth of that trial's step.
+                let Some((a, phi)) = rejected else { break };
+                let c = (phi - e.phi - slope * a) / (a * a);
+                let a_min: f64 = -slope / (2.0 * c);
+                if !(c > 0.0 && a_min < a) {
+                    break;
+                }
+                alpha = a_min.max(0.01 * a);
+            }
             let mut nt = n;
             for k in 0..6 {
                 nt[k] -= alpha * step[k];
@@ -229,6 +275,7 @@ pub(crate) fn solve(
                     accepted = true;
                     break;
                 }
+                rejected = Some((alpha, et.phi));
             }
             alpha *= 0.5;
         }

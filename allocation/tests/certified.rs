@@ -383,6 +383,99 @@ fn the_calls_session_11_left_uncertified_are_certified() {
     assert_certified(&calls);
 }
 
+/// Calls of the same distribution that session 12's code left uncertified, more than 1e-6
+/// above Clarabel (`budget_misses` on the seeds named): the wrench dual after a primal crawl
+/// stopped at a line search whose eight halvings found no decrease (`Phi` curved along the
+/// step where its semi-smooth Hessian saw none); the parabola's minimizer after the halvings
+/// continues it. Each is certified, at least as good as Clarabel's point to 1e-6, and
+/// KKT-tight.
+#[test]
+fn the_calls_session_12_left_uncertified_are_certified() {
+    let calls: [Call; 4] = [
+        // call 852088 of seed 7
+        (
+            [
+                63.32873180998418,
+                -21.983095239733142,
+                16.091268284672317,
+                7.533108696733466,
+                1.52344503646213,
+                8.484357291874792,
+            ],
+            [
+                1.3113829919510565,
+                -0.28899765177168035,
+                2.541060110609588,
+                -2.271190912339624,
+                -2.956951811653977,
+                -2.1137560361242533,
+            ],
+            0.0,
+        ),
+        // call 1344974 of seed 5
+        (
+            [
+                -1.1948362399323964,
+                0.022633581646616108,
+                42.065416065399305,
+                0.06432364301753368,
+                -0.11879320955642969,
+                -0.380380070579992,
+            ],
+            [
+                -0.4206088978662992,
+                1.2551050382507354,
+                1.879731407644095,
+                0.013563447575145382,
+                2.085010447989065,
+                1.5244724385483854,
+            ],
+            0.05,
+        ),
+        // call 449541 of seed 6
+        (
+            [
+                4.049243373413125,
+                52.52692421562244,
+                2.3940223533391887,
+                0.07194498302993235,
+                5.874681886209543,
+                -0.3730026854215085,
+            ],
+            [
+                -2.300439240449391,
+                0.6056106484767687,
+                2.448101539565948,
+                1.1657969895992588,
+                -0.10969354156361089,
+                -1.697948723067929,
+            ],
+            0.05,
+        ),
+        // call 381166 of seed 606
+        (
+            [
+                -2.958119202340088,
+                -4.940127599577663,
+                42.307816009808306,
+                0.14094858764735863,
+                0.4734638157300206,
+                0.43606989166792653,
+            ],
+            [
+                -0.4212551526503434,
+                0.6983941813802925,
+                -2.516701686481478,
+                -0.595363761599681,
+                1.7171170947486614,
+                -0.7409903092274952,
+            ],
+            0.05,
+        ),
+    ];
+    assert_certified(&calls);
+}
+
 /// A wrench, the previous tilts (rad) and `dt` (s): one call of `budget_misses`.
 type Call = ([f64; 6], [f64; 6], f64);
 
