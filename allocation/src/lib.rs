@@ -183,30 +183,31 @@
 //!           + max { sum_p u_p c_p / weight_p : sum_p u_p <= B, 0 <= u_p <= k_p weight_p }  (B1)
 //! ```
 //!
-//! whatever the data: the budget's `B` units bought at the costliest phases' price first,
-//! none past a phase's cap (the wrench dual runs once and can spend 88 units only). `omav
-//! bench` measures every term (each phase alone, [`Realtime::run_phase`]): 41-43 us on the
-//! paper's vehicle on an AMD EPYC VM (sessions 11 and 12; the weights of session 6,
-//! calibrated on another machine kind, read 58-64 us there with every unit at the costliest
-//! phase's price). The budget leaves a margin of 1.58 over the hardest call measured there
-//! (455 units of `omav bench`'s 120,000 calls, reported as `max_work_used`; 499 before
-//! session 12 polished the wrench dual's worse point, 596 before session 11 sent the primal
-//! method's crawls to the wrench dual, 680 before the sweeps' arithmetic
-//! of session 9; 327 of the certified tests', which assert a quarter in reserve); a call
+//! whatever the data: the budget's `B` units bought at the costliest phases' price first, none past
+//! a phase's cap (the wrench dual's two runs, before the primal method and after its crawl, share
+//! its 8 steps and can spend 88 units on them). `omav bench` measures every term (each phase alone,
+//! [`Realtime::run_phase`]): 41-43 us on the paper's vehicle on an AMD EPYC VM (sessions 11 to 13,
+//! session 13 counting the wrench dual's second run; the weights of session 6, calibrated on
+//! another machine kind, read 58-64 us there with every unit at the costliest phase's price).
+//! The budget leaves a margin of 1.58 over the hardest call measured there (455 units of `omav
+//! bench`'s 120,000 calls, reported as `max_work_used`; 499 before session 12 polished the
+//! wrench dual's worse point, 596 before session 11 sent the primal method's crawls to the
+//! wrench dual, 680 before the sweeps' arithmetic of session 9; 327 of the certified tests',
+//! which assert a quarter in reserve); a call
 //! that would need more returns its best feasible point as `MaxIterations` (none in the
 //! bench, its `budget_capped_calls`, or the tests; `the_work_budget_bounds_every_call` shows
 //! that a small budget binds and stays feasible). Rarer calls do need more. On 12,000,000
 //! random calls of the agreement test's distribution (all directions, 5 to 1000 N, random
 //! previous tilts, with and without the rate limit; `cargo run --release -p omav-sim
-//! --example budget_misses -- 2000000 [budget] [vehicle.toml|-] [seed]`, six seeds), 9
-//! used up to 713 units and ended uncertified (11 on a second six seeds, 101 to 606), 13 of
-//! the 20 rate-limited (`dt` 50 ms): 2 of the 20 (both rate-limited) more than 1e-6 above
-//! Clarabel's objective (at most 3.0e-3, of an objective of the regularization's scale; that
-//! call's wrench error 0.27 N, as Clarabel's), the rest at or below it. Session 12's code
-//! left 11 and 12 (4 and 2 above 1e-6, at most 1.5e-2 and 7.2e-3), session 11's 23 and 25 (8
-//! and 6, at most 5.0e-2 and 1.7e-1), session 10's 145 on the first six seeds (the tests
+//! --example budget_misses -- 2000000 [budget] [vehicle.toml|-] [seed]`, six seeds), 4
+//! used up to 713 units and ended uncertified (8 on a second six seeds, 101 to 606), 5 of
+//! the 12 rate-limited (`dt` 50 ms): 1 of the 12 (rate-limited) more than 1e-6 above
+//! Clarabel's objective (3.0e-3, of an objective of the regularization's scale; its wrench
+//! error 0.27 N, as Clarabel's), the rest at or below it. Session 12's code left 11 and 12
+//! (4 and 2 above 1e-6, at most 1.5e-2 and 7.2e-3), session 11's 23 and 25 (8 and 6, at
+//! most 5.0e-2 and 1.7e-1), session 10's 145 on the first six seeds (the tests
 //! `the_calls_session_10_left_uncertified_are_certified`, `..._session_11_...` and
-//! `..._session_12_...` replay thirteen). Session 11 removed five causes: a primal run that
+//! `..._session_12_...` replay fourteen). Session 11 removed five causes: a primal run that
 //! crawled to its cap skipped the wrench dual; the wrench dual's search failed on Newton
 //! steps far longer than weak duality allows (it now starts inside that room, `Phi + F(best
 //! point)`); the wrench dual's uncertified but better point was dropped (now polished by
@@ -223,33 +224,40 @@
 //! Cost: 0.4% more instructions on the bench's saturated calls, whose paths they barely
 //! change; in eight interleaved `omav bench` runs, p50 on active calls 2.52 -> 2.56 us and p99
 //! 4.66 -> 4.79 us (with two evaluations saved elsewhere, eight more: median pair ratios 1.008
-//! and 1.010), while the hardest bench call needs 455 units instead of 499. Session 13 one
-//! more: the wrench dual's run after a primal crawl ended at a Newton step whose eight
+//! and 1.010), while the hardest bench call needs 455 units instead of 499. Session 13 two
+//! more. First, the wrench dual's run after a primal crawl ended at a Newton step whose eight
 //! halvings found no decrease (`Phi` curves along the step where the semi-smooth Hessian sees
 //! none: traced, a curvature of about 0.84, and the eighth halving still 3.5 times the
 //! minimizer); that run now tries the minimizer of the parabola through `Phi(0)`, `Phi'(0)`
-//! and the last rejected trial, up to 4 times, before it ends. It certified four of the six
-//! calls session 12's code left more than 1e-6 above Clarabel (`..._session_12_...` replays
-//! them) and left one uncertified that was certified before (below Clarabel's objective). It
-//! changes no path of the bench's smooth and aggressive sequences and 6 of its 100,000
-//! saturated calls (37 units more each); callgrind, `saturated_calls 10000`: 264.42M ->
-//! 264.46M instructions. In the wrench dual's run before the primal method too, 14 misses
-//! instead of 20, but that run's failed searches hand the call to the primal method early,
-//! and with the trials its runs went on to the cap: p99 on the bench's active calls x1.09,
-//! p99.9 x1.13 (six interleaved runs). Those left were, in session 12's traces (session 13
-//! traced none), crawls whose wrench dual, from the crawl's point, falls a step or two short
-//! of its quadratic region within its 8 steps (a cap of 12 steps instead left 13 and 12 with the
+//! and the last rejected trial, up to 4 times, before it ends: 23 -> 20 misses, 6 -> 2 above
+//! 1e-6 (four certified, one left uncertified that was certified before, below Clarabel's
+//! objective). It changes no path of the bench's smooth and aggressive sequences and 6 of
+//! its 100,000 saturated calls (37 units more each); callgrind, `saturated_calls 10000`:
+//! 264.42M -> 264.46M instructions. In the wrench dual's run before the primal method too,
+//! 14 misses instead of 20, but that run's failed searches hand the call to the primal method
+//! early, and with the trials its runs went on to the cap: p99 on the bench's active calls
+//! x1.09, p99.9 x1.13 (six interleaved runs). Second, a call whose wrench dual ran first and
+//! stopped short of its steps (its search failed from the sweeps' point) skipped it after
+//! the primal method's crawl; it now runs again from the crawl's point with the steps left
+//! (the runs share the cap of 8, so (B1) gains only the second run's fixed cost, about 1.1
+//! us): 20 -> 12 misses, 2 -> 1 above 1e-6, one bench call changed (25 units more).
+//! (`..._session_12_...` replays the five calls above 1e-6 the two changes certified.) The
+//! one left above 1e-6 (call 656235 of seed 202) crawls, and the wrench dual from the crawl's
+//! point ends its 8 steps far off (`F` 73 against the crawl's 3.8e-4, its `1 / lambda` scale
+//! throwing forces off before it converges); the others, at or below Clarabel's objective,
+//! were not traced (in session 12's traces such calls were crawls whose wrench dual, from the
+//! crawl's point, falls a step or two short of its quadratic region within its 8 steps) (a cap of 12 steps instead left 13 and 12 with the
 //! forward search alone, 11 and 11 with the polish too, against 11 and 12 with 8: not kept,
 //! it would raise (B1); session 11's curvature scaling of crawls and parabolic backtracking
 //! in the wrench dual each certified more calls than the code of then, at more cost to the
 //! bench's tail; the backtracking again in session 12, on top of the changes above: 16
 //! instead of 23 misses, but p99 on the bench's active calls x1.09 and p99.9 x1.04 in six
-//! interleaved runs, and limited to calls near the attainable set, 22). A budget of 1,000 units leaves 1 of the first 12,000,000 (below
-//! Clarabel's objective; the most used, 997; session 12's code), but (B1) would then read
-//! about 57 us. On the eight-group vehicle, 1,000,000 calls on each of eight seeds (11590119,
-//! 7, 11, 5, 6, 101, 202, 303): 2 misses, 1 above 1e-6 (session 12's code 3 and 1; the most
-//! units one call used 886-1019 on the first four); on the quadrotor and the fixed-tilt
-//! hexarotor none.
+//! interleaved runs, and limited to calls near the attainable set, 22). A budget of 1,000 units
+//! leaves 1 of the first 12,000,000 (below Clarabel's objective; the most used, 997; session 12's
+//! code), but (B1) would then read about 57 us. On the eight-group vehicle, 1,000,000 calls on each
+//! of eight seeds (11590119, 7, 11, 5, 6, 101, 202, 303): 2 misses, 1 above 1e-6 (session 12's code
+//! 3 and 1; the most units one call used 886-1019 on the first four); on the quadrotor and the
+//! fixed-tilt hexarotor none.
 //!
 //! **Why this method.** The dual methods we tried first converge slowly or cycle when many
 //! groups saturate: the dual of the wrench (one variable per wrench component) is nearly

@@ -44,7 +44,7 @@ const START_SWEEPS: u32 = 4;
 /// The wrench dual runs first when `F` after the sweeps is below this multiple of `lambda
 /// sum_i r_i^2 / 2` (the regularization's largest value: an attainable wrench or nearly so).
 const WRENCH_DUAL_TRIGGER: f64 = 1e4;
-/// The wrench dual's cap on Newton steps.
+/// The wrench dual's cap on Newton steps in one call (its runs share it).
 const WRENCH_DUAL_ITERATIONS: u32 = 8;
 /// The work budget of one call, `max(WORK_MIN, WORK_PER_GROUP n - WORK_LESS)` units for `n`
 /// groups (a unit is a tenth of a primal step: 72 primal steps' worth for up to six groups).
@@ -180,6 +180,8 @@ pub struct Realtime {
     /// used, units.
     work_budget: u32,
     work_left: u32,
+    /// The wrench dual's steps left in this call (its runs share `WRENCH_DUAL_ITERATIONS`).
+    wd_steps_left: u32,
     work_used: u32,
 }
 
@@ -366,6 +368,7 @@ impl Realtime {
         }
         self.have_prev = false;
         self.work_left = u32::MAX;
+        self.wd_steps_left = WRENCH_DUAL_ITERATIONS;
         let w = wrench;
         self.primal.y.copy_from_slice(&self.y);
         self.problem.project_all(&mut self.primal.y);
@@ -884,6 +887,7 @@ impl Realtime {
     fn solve_active(&mut self, w: &Vec6) -> (Status, u32, Certificate) {
         let n = self.problem.group_count();
         self.work_left = self.work_budget();
+        self.wd_steps_left = WRENCH_DUAL_ITERATIONS;
         // Start of the primal method: the better of the clipped pseudo-inverse and the
         // previous solution (both feasible after projection onto this step's sets).
         let p = &self.problem;
@@ -924,18 +928,23 @@ impl Realtime {
         if self.primal_certified(outcome, w) {
             return self.primal_solved(iterations);
         }
-        if outcome == PrimalOutcome::Capped && wd_first_free {
-            // The primal method crawled (its stall rule, or its cap: an optimum resting on
-            // lambda that the trigger above missed): the wrench dual from its point, before the
-            // other fallbacks (measured on the bench, three runs each way, interleaved: p99.9
-            // 18.6-18.9 -> 15.1-15.3 us, p99 on active calls 8.1-8.3 -> 7.5-7.7 us, the
-            // eight-group vehicle's 20.3-22.5 -> 17.7-18.7 us; handing over after 3 slow steps
-            // instead of 5 cut more steps but made the hardest call 22 -> 37 us). After the
-            // cap too (session 11, temporary counters on `budget_misses`' first 2,000,000
-            // calls): 128 of the 143 that crawled to the cap certified there, where they had
-            // spent the rest of the budget on the other fallbacks; that call count is not
-            // reproducible by a shipped command, its outcome is (`budget_misses`, and call
-            // 291707 of `certified::the_calls_session_10_left_uncertified_are_certified`).
+        if outcome == PrimalOutcome::Capped && self.wd_steps_left > 0 {
+            // The primal method crawled (its stall rule, or its cap: an optimum resting on lambda
+            // that the trigger above missed, or one where the wrench dual ran first and stopped
+            // short of its steps): the wrench dual from its point, with the steps the call has
+            // left, before the other fallbacks (session 13, the second case: traced on call 858151
+            // of `budget_misses`' seed 5, the first run's search failed at its first step from the
+            // sweeps' point, 6% above the optimum after an 18-step crawl, and the second run from
+            // the crawl's point certified in 5 steps; on the twelve seeds 20 -> 12 uncertified;
+            // measured on the bench, three runs each way, interleaved: p99.9 18.6-18.9 -> 15.1-15.3
+            // us, p99 on active calls 8.1-8.3 -> 7.5-7.7 us, the eight-group vehicle's 20.3-22.5 ->
+            // 17.7-18.7 us; handing over after 3 slow steps instead of 5 cut more steps but made
+            // the hardest call 22 -> 37 us). After the cap too (session 11, temporary counters on
+            // `budget_misses`' first 2,000,000 calls): 128 of the 143 that crawled to the cap
+            // certified there, where they had spent the rest of the budget on the other fallbacks;
+            // that call count is not reproducible by a shipped command, its outcome is
+            // (`budget_misses`, and call 291707 of
+            // `certified::the_calls_session_10_left_uncertified_are_certified`).
             let f_primal = self.problem.objective_solver(&self.primal.y, w);
             let (ok, it) = self.wrench_dual_from_primal(w, f_primal, true);
             iterations += it;
@@ -1130,7 +1139,7 @@ impl Realtime {
         f_primal: f64,
         after_crawl: bool,
     ) -> (bool, u32) {
-        let cap = self.affordable(WRENCH_DUAL_ITERATIONS, WRENCH_DUAL_WORK);
+        let cap = self.affordable(self.wd_steps_left, WRENCH_DUAL_WORK);
         if cap == 0 {
             return (false, 0);
         }
@@ -1148,6 +1157,7 @@ impl Realtime {
             &mut self.y,
             &mut self.y_try,
         );
+        self.wd_steps_left -= it.min(self.wd_steps_left);
         self.charge(it, WRENCH_DUAL_WORK);
         self.problem.project_all(&mut self.y);
         if ok {
@@ -1272,6 +1282,7 @@ impl Allocator for Realtime {
                 units => units,
             },
             work_left: 0,
+            wd_steps_left: WRENCH_DUAL_ITERATIONS,
             work_used: 0,
         };
         s.refresh();

@@ -386,12 +386,14 @@ fn the_calls_session_11_left_uncertified_are_certified() {
 /// Calls of the same distribution that session 12's code left uncertified, more than 1e-6
 /// above Clarabel (`budget_misses` on the seeds named): the wrench dual after a primal crawl
 /// stopped at a line search whose eight halvings found no decrease (`Phi` curved along the
-/// step where its semi-smooth Hessian saw none); the parabola's minimizer after the halvings
-/// continues it. Each is certified, at least as good as Clarabel's point to 1e-6, and
+/// step where its semi-smooth Hessian saw none; the parabola's minimizer after the halvings
+/// continues it: the first four); and the wrench dual ran first, stopped after one step, and
+/// the crawl that followed skipped it (858151; it now runs again from the crawl's point with
+/// the steps left). Each is certified, at least as good as Clarabel's point to 1e-6, and
 /// KKT-tight.
 #[test]
 fn the_calls_session_12_left_uncertified_are_certified() {
-    let calls: [Call; 4] = [
+    let calls: [Call; 5] = [
         // call 852088 of seed 7
         (
             [
@@ -469,6 +471,26 @@ fn the_calls_session_12_left_uncertified_are_certified() {
                 -0.595363761599681,
                 1.7171170947486614,
                 -0.7409903092274952,
+            ],
+            0.05,
+        ),
+        // call 858151 of seed 5
+        (
+            [
+                -26.5067233347813,
+                -0.767409482093282,
+                36.23641590613033,
+                -1.092842583255576,
+                2.635047744536656,
+                -1.1500539781692058,
+            ],
+            [
+                -1.276493338275893,
+                1.2691670947949154,
+                0.24616409291559638,
+                -1.3709636039109343,
+                1.4313333556367276,
+                0.8211848869056135,
             ],
             0.05,
         ),

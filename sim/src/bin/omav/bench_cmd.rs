@@ -215,7 +215,7 @@ fn phase_costs(v: &Vehicle, seqs: &[Sequence]) -> Result<(Bounds, Vec<PhaseCost>
 
 /// The most time `budget` work units can buy, us (the last term of (B1)): units go to the
 /// phases' steps at their cost per unit (`us_per_step / weight`), costliest first, and a phase
-/// takes at most its cap's units (`cap * weight`: the wrench dual runs once, 8 steps at most,
+/// takes at most its cap's units (`cap * weight`: the wrench dual's runs share 8 steps,
 /// so it cannot spend the whole budget at its price).
 fn budget_spent(costs: &[PhaseCost], budget: u32) -> f64 {
     let mut phases: Vec<(f64, f64)> = costs
@@ -244,13 +244,14 @@ struct Bounds {
     work_budget: u32,
 }
 
-/// How many times a phase can run in one call: the start once, the wrench dual once, the
-/// primal method and its polish, the dual active set's fallback and polish, the interior
-/// point's loose and tight runs.
+/// How many times a phase can run in one call: the start once, the wrench dual before the
+/// primal method and after its crawl (the two runs share its cap of steps), the primal method
+/// and its polish, the dual active set's fallback and polish, the interior point's loose and
+/// tight runs.
 fn phase_runs(phase: Phase) -> u32 {
     match phase {
-        Phase::Start | Phase::WrenchDual => 1,
-        Phase::Primal | Phase::DualActiveSet | Phase::InteriorPoint => 2,
+        Phase::Start => 1,
+        Phase::WrenchDual | Phase::Primal | Phase::DualActiveSet | Phase::InteriorPoint => 2,
     }
 }
 
