@@ -246,9 +246,9 @@
 //! point ends its 8 steps far off (`F` 73 against the crawl's 3.8e-4, its `1 / lambda` scale
 //! throwing forces off before it converges); the others, at or below Clarabel's objective,
 //! were not traced (in session 12's traces such calls were crawls whose wrench dual, from the
-//! crawl's point, falls a step or two short of its quadratic region within its 8 steps) (a cap of 12 steps instead left 13 and 12 with the
-//! forward search alone, 11 and 11 with the polish too, against 11 and 12 with 8: not kept,
-//! it would raise (B1); session 11's curvature scaling of crawls and parabolic backtracking
+//! crawl's point, falls a step or two short of its quadratic region within its 8 steps; a cap
+//! of 12 steps instead left 13 and 12 with the forward search alone, 11 and 11 with the
+//! polish too, against 11 and 12 with 8: not kept, it would raise (B1); session 11's curvature scaling of crawls and parabolic backtracking
 //! in the wrench dual each certified more calls than the code of then, at more cost to the
 //! bench's tail; the backtracking again in session 12, on top of the changes above: 16
 //! instead of 23 misses, but p99 on the bench's active calls x1.09 and p99.9 x1.04 in six

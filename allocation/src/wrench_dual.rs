@@ -254,7 +254,10 @@ pub(crate) fn solve(
                 // The halvings failed (see `Start::after_crawl`): the minimizer of the
                 // parabola through Phi(0), Phi'(0) and the last rejected trial, at least a
                 // hundredth of that trial's step.
-                let Some((a, phi)) = rejected else { break };
+                // Taken: a trial whose evaluation fails ends the search.
+                let Some((a, phi)) = rejected.take() else {
+                    break;
+                };
                 let c = (phi - e.phi - slope * a) / (a * a);
                 let a_min: f64 = -slope / (2.0 * c);
                 if !(c > 0.0 && a_min < a) {
