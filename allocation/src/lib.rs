@@ -232,16 +232,20 @@
 //! and the last rejected trial, up to 4 times, before it ends: 23 -> 20 misses, 6 -> 2 above
 //! 1e-6 (four certified, one left uncertified that was certified before, below Clarabel's
 //! objective). It changes no path of the bench's smooth and aggressive sequences and 6 of
-//! its 100,000 saturated calls (37 units more each); callgrind, `saturated_calls 10000`:
-//! 264.42M -> 264.46M instructions. In the wrench dual's run before the primal method too,
+//! its 100,000 saturated calls (37 units more each: a temporary driver summing
+//! `Realtime::work_used` per call over the bench's sequences, not shipped; `saturated_calls`
+//! shows the saturated ones' iterations, 136,727 -> 136,732 on 40,000); callgrind,
+//! `saturated_calls 10000`: 264.42M -> 264.46M instructions (264.41M with the second change
+//! below). In the wrench dual's run before the primal method too,
 //! 14 misses instead of 20, but that run's failed searches hand the call to the primal method
 //! early, and with the trials its runs went on to the cap: p99 on the bench's active calls
 //! x1.09, p99.9 x1.13 (six interleaved runs). Second, a call whose wrench dual ran first and
 //! stopped short of its steps (its search failed from the sweeps' point) skipped it after
 //! the primal method's crawl; it now runs again from the crawl's point with the steps left
 //! (the runs share the cap of 8, so (B1) gains only the second run's fixed cost, about 1.1
-//! us): 20 -> 12 misses, 2 -> 1 above 1e-6, one bench call changed (25 units more).
-//! (`..._session_12_...` replays the five calls above 1e-6 the two changes certified.) The
+//! us): 20 -> 12 misses, 2 -> 1 above 1e-6, one bench call changed (25 units more, the same
+//! temporary driver). (`..._session_12_...` replays the five calls above 1e-6 the two
+//! changes certified.) The
 //! one left above 1e-6 (call 656235 of seed 202) crawls, and the wrench dual from the crawl's
 //! point ends its 8 steps far off (`F` 73 against the crawl's 3.8e-4, its `1 / lambda` scale
 //! throwing forces off before it converges); the others, at or below Clarabel's objective,

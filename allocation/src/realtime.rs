@@ -1157,7 +1157,7 @@ impl Realtime {
             &mut self.y,
             &mut self.y_try,
         );
-        self.wd_steps_left -= it.min(self.wd_steps_left);
+        self.wd_steps_left = self.wd_steps_left.saturating_sub(it);
         self.charge(it, WRENCH_DUAL_WORK);
         self.problem.project_all(&mut self.y);
         if ok {

@@ -174,8 +174,9 @@ pub(crate) struct Start<'a> {
     /// the run before the primal method, where a failed search hands the call to the primal
     /// method early: with the trials there too (near the attainable set), 100,000 calls of
     /// the bench's smooth sequence took 4,673 more work units (268 changed, most now running
-    /// the dual to its cap), and six interleaved `omav bench` runs read p99 on active calls
-    /// x1.09 and p99.9 x1.13.
+    /// the dual to its cap; a temporary driver summing `Realtime::work_used` over the bench's
+    /// sequences, not shipped), and six interleaved `omav bench` runs read p99 on active
+    /// calls x1.09 and p99.9 x1.13.
     pub after_crawl: bool,
 }
 
@@ -253,8 +254,8 @@ pub(crate) fn solve(
             if trial >= LINE_SEARCH_MAX {
                 // The halvings failed (see `Start::after_crawl`): the minimizer of the
                 // parabola through Phi(0), Phi'(0) and the last rejected trial, at least a
-                // hundredth of that trial's step.
-                // Taken: a trial whose evaluation fails ends the search.
+                // hundredth of that trial's step (taken: a trial whose evaluation fails ends
+                // the search).
                 let Some((a, phi)) = rejected.take() else {
                     break;
                 };
