@@ -10,7 +10,7 @@
 //! lies on the ray's line exactly, and the common case (ray not active) keeps the fast path.
 //! A failed group has both columns zeroed and the set `{0}`.
 
-use crate::fastmath::atan2_finite;
+use crate::fastmath::angle_between;
 use crate::linalg::{Mat6, Vec6};
 use crate::{
     AllocError, AllocationInfo, AllocationOutput, AllocatorSettings, PriorityMode, Status,
@@ -410,8 +410,11 @@ pub struct ReferenceProblem {
     pub(crate) cols: Vec<Vec6>,
     /// Unconstrained solution map `P = A^T (A A^T + lambda W^-1)^-1`, rows of 6, 2n.
     pub(crate) p_rows: Vec<Vec6>,
-    /// Rows of `A P` (6 x 6): the wrench of the unconstrained optimum is `A P w`.
-    ap_rows: [Vec6; 6],
+    /// `P`'s six columns for a six-group vehicle (zero otherwise): `P w` as a sum of columns
+    /// runs two lanes wide (the same products and sums, in the same order, as by rows).
+    p_cols6: [[f64; 12]; 6],
+    /// Columns of `A P` (6 x 6): the wrench of the unconstrained optimum is `A P w`.
+    ap_cols: [Vec6; 6],
     /// Diagonal of W.
     pub(crate) w: Vec6,
     /// Diagonal of W^-1.
@@ -548,7 +551,8 @@ impl ReferenceProblem {
             cols_phys: vec![[0.0; 6]; 2 * n],
             cols: vec![[0.0; 6]; 2 * n],
             p_rows: vec![[0.0; 6]; 2 * n],
-            ap_rows: [[0.0; 6]; 6],
+            p_cols6: [[0.0; 12]; 6],
+            ap_cols: [[0.0; 6]; 6],
             w,
             w_inv,
             lambda: vehicle.allocation.regularization,
@@ -648,11 +652,19 @@ impl ReferenceProblem {
         for (row, c) in self.p_rows.iter_mut().zip(&self.cols) {
             *row = chol.solve(c);
         }
-        self.ap_rows = [[0.0; 6]; 6];
+        self.p_cols6 = [[0.0; 12]; 6];
+        if self.n == 6 {
+            for (j, row) in self.p_rows.iter().enumerate() {
+                for k in 0..6 {
+                    self.p_cols6[k][j] = row[k];
+                }
+            }
+        }
+        self.ap_cols = [[0.0; 6]; 6];
         for (c, row) in self.cols.iter().zip(&self.p_rows) {
             for k in 0..6 {
                 for l in 0..6 {
-                    self.ap_rows[k][l] += c[k] * row[l];
+                    self.ap_cols[l][k] += c[k] * row[l];
                 }
             }
         }
@@ -863,9 +875,26 @@ impl ReferenceProblem {
         &self.sets[i]
     }
 
-    /// Unconstrained optimum `y = P w` (solver coordinates) into `y`.
+    /// Unconstrained optimum `y = P w` (solver coordinates) into `y`; for six groups by `P`'s
+    /// columns, two lanes wide (the row sums' exact bits, tested).
     #[inline]
     pub(crate) fn unconstrained(&self, w: &Vec6, y: &mut [f64]) {
+        if self.n == 6
+            && let Ok(y) = <&mut [f64; 12]>::try_from(&mut *y)
+        {
+            let c = &self.p_cols6;
+            let mut acc = [0.0; 12];
+            for j in 0..12 {
+                acc[j] = c[0][j] * w[0];
+            }
+            for k in 1..6 {
+                for j in 0..12 {
+                    acc[j] += c[k][j] * w[k];
+                }
+            }
+            *y = acc;
+            return;
+        }
         for (yj, p) in y.iter_mut().zip(&self.p_rows) {
             *yj = p[0] * w[0] + p[1] * w[1] + p[2] * w[2] + p[3] * w[3] + p[4] * w[4] + p[5] * w[5];
         }
@@ -1152,6 +1181,23 @@ impl ReferenceProblem {
         self.finish_with(w, y, &ay, out, solver_status, iterations, active)
     }
 
+    /// `A P w`, the wrench of the unconstrained optimum, by columns (two lanes wide), in the
+    /// order of the row sums.
+    #[inline]
+    fn wrench_of_unconstrained(&self, w: &Vec6) -> Vec6 {
+        let c = &self.ap_cols;
+        let mut ay = [0.0; 6];
+        for k in 0..6 {
+            ay[k] = c[0][k] * w[0];
+        }
+        for l in 1..6 {
+            for k in 0..6 {
+                ay[k] += c[l][k] * w[l];
+            }
+        }
+        ay
+    }
+
     /// [`Self::finish`] for the unconstrained optimum `y = P w` that [`Self::begin`] wrote
     /// (feasible): its wrench is `(A P) w`, a 6 x 6 product instead of `A y`.
     pub(crate) fn finish_unconstrained(
@@ -1160,15 +1206,7 @@ impl ReferenceProblem {
         y: &[f64],
         out: &mut AllocationOutput,
     ) -> AllocationInfo {
-        let mut ay = [0.0; 6];
-        for (a, row) in ay.iter_mut().zip(&self.ap_rows) {
-            *a = row[0] * w[0]
-                + row[1] * w[1]
-                + row[2] * w[2]
-                + row[3] * w[3]
-                + row[4] * w[4]
-                + row[5] * w[5];
-        }
+        let ay = self.wrench_of_unconstrained(w);
         self.finish_with(w, y, &ay, out, Status::Solved, 0, false)
     }
 
@@ -1225,7 +1263,8 @@ impl ReferenceProblem {
             } else if f > FORCE_EPSILON_N && g.r > 0.0 {
                 let pd = prev_dirs[i];
                 // Angle from the previous direction: continuous, no 2 pi jumps.
-                let delta = atan2_finite(x[0] * pd[1] - x[1] * pd[0], x[0] * pd[0] + x[1] * pd[1]);
+                let delta =
+                    angle_between(x[0] * pd[1] - x[1] * pd[0], x[0] * pd[0] + x[1] * pd[1], f);
                 tilt = prev + delta;
                 // Past a range end by a turn's worth: the same direction a turn back (only
                 // when that lies in the range; a rounding excess at an end must not send the
@@ -1371,6 +1410,49 @@ mod tests {
     /// estimate stays strictly below its cap, `1e-9 F`, on all these calls (the cap only
     /// guards far-off data), and it is not loose: its median over the differences is below
     /// 100 (measured: 31, the least 5.3, over 1,333 calls that round differently).
+    /// `P w` and `A P w` by columns (six groups) are the row sums' exact bits: the same
+    /// products added in the same order, so the change of layout changed no call's path.
+    #[test]
+    fn the_column_products_are_the_row_sums_bit_for_bit() {
+        let mut sym = uniform(0xc015);
+        for (name, v) in vehicles() {
+            let p = ReferenceProblem::new(&v, &AllocatorSettings::default()).unwrap();
+            let m = 2 * p.group_count();
+            let mut y = vec![0.0; m];
+            for k in 0..300 {
+                let w = wrench(&v, [1.0, 30.0, 1000.0][k % 3], &mut sym);
+                p.unconstrained(&w, &mut y);
+                for (j, row) in p.p_rows.iter().enumerate() {
+                    let by_row = row[0] * w[0]
+                        + row[1] * w[1]
+                        + row[2] * w[2]
+                        + row[3] * w[3]
+                        + row[4] * w[4]
+                        + row[5] * w[5];
+                    assert_eq!(y[j].to_bits(), by_row.to_bits(), "{name} call {k}, row {j}");
+                }
+                let mut ay = [0.0; 6];
+                for (c, row) in ay.iter_mut().enumerate() {
+                    let r: Vec6 = core::array::from_fn(|l| p.ap_cols[l][c]);
+                    *row = r[0] * w[0]
+                        + r[1] * w[1]
+                        + r[2] * w[2]
+                        + r[3] * w[3]
+                        + r[4] * w[4]
+                        + r[5] * w[5];
+                }
+                let by_cols = p.wrench_of_unconstrained(&w);
+                for c in 0..6 {
+                    assert_eq!(
+                        by_cols[c].to_bits(),
+                        ay[c].to_bits(),
+                        "{name} call {k}, A P w {c}"
+                    );
+                }
+            }
+        }
+    }
+
     #[test]
     fn the_rounding_allowance_covers_the_objectives_rounding_within_its_cap() {
         let mut sym = uniform(0x70_1e);
