@@ -74,9 +74,9 @@ pub fn atan2_finite(y: f64, x: f64) -> f64 {
 /// Measured with a throw-away driver (six angles a call, as the read-out takes them, pinned
 /// to one core): 51-53 ns against `atan2_finite`'s 98-120 ns on random steps within 60
 /// degrees, 28 ns against 59-61 ns on steps within 1 degree; `omav bench`'s p50 over all
-/// calls, set by the fast path, went from 0.250-0.281 to 0.211-0.24 us in six interleaved
-/// runs on a loaded host (median pair ratio 0.84, with `P w` by columns, see
-/// `ReferenceProblem::unconstrained`), and reads 0.210-0.211 us in quiet runs.
+/// calls, set by the fast path, fell by a median pair ratio of 0.84 in six interleaved runs
+/// on a loaded host (0.26-0.28 us -> 0.21-0.24 in five, one hit by the host; with `P w` by
+/// columns, see `ReferenceProblem::unconstrained`), and reads 0.210-0.211 us in quiet runs.
 #[inline]
 #[must_use]
 pub fn angle_between(c: f64, d: f64, f: f64) -> f64 {

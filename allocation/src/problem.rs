@@ -1404,12 +1404,6 @@ mod tests {
     use super::*;
     use crate::test_support::{uniform, vehicles, wrench};
 
-    /// The certificates' rounding allowance covers the rounding of `F` itself: `F` summed in
-    /// the opposite order over the columns differs from [`ReferenceProblem::objective_solver`]
-    /// by less than the allowance (forces of 10 to 1000 N, points on and inside the sets); the
-    /// estimate stays strictly below its cap, `1e-9 F`, on all these calls (the cap only
-    /// guards far-off data), and it is not loose: its median over the differences is below
-    /// 100 (measured: 31, the least 5.3, over 1,333 calls that round differently).
     /// `P w` and `A P w` by columns (six groups) are the row sums' exact bits: the same
     /// products added in the same order, so the change of layout changed no call's path.
     #[test]
@@ -1453,6 +1447,12 @@ mod tests {
         }
     }
 
+    /// The certificates' rounding allowance covers the rounding of `F` itself: `F` summed in
+    /// the opposite order over the columns differs from [`ReferenceProblem::objective_solver`]
+    /// by less than the allowance (forces of 10 to 1000 N, points on and inside the sets); the
+    /// estimate stays strictly below its cap, `1e-9 F`, on all these calls (the cap only
+    /// guards far-off data), and it is not loose: its median over the differences is below
+    /// 100 (measured: 31, the least 5.3, over 1,333 calls that round differently).
     #[test]
     fn the_rounding_allowance_covers_the_objectives_rounding_within_its_cap() {
         let mut sym = uniform(0x70_1e);
