@@ -392,6 +392,22 @@ impl Group {
     }
 }
 
+/// `sum_k c_k w_k` for six columns `c_k` of `M` entries, added in the order of the row sums
+/// `c_0 w_0 + c_1 w_1 + ...` (the same bits), a column at a time (two lanes wide).
+#[inline]
+fn columns_times<const M: usize>(c: &[[f64; M]; 6], w: &Vec6) -> [f64; M] {
+    let mut acc = [0.0; M];
+    for j in 0..M {
+        acc[j] = c[0][j] * w[0];
+    }
+    for k in 1..6 {
+        for j in 0..M {
+            acc[j] += c[k][j] * w[k];
+        }
+    }
+    acc
+}
+
 /// The reference problem of one vehicle, with its per-step sets and tilt state.
 ///
 /// Built once by every strategy; the per-step parts are overwritten in place.
@@ -882,17 +898,7 @@ impl ReferenceProblem {
         if self.n == 6
             && let Ok(y) = <&mut [f64; 12]>::try_from(&mut *y)
         {
-            let c = &self.p_cols6;
-            let mut acc = [0.0; 12];
-            for j in 0..12 {
-                acc[j] = c[0][j] * w[0];
-            }
-            for k in 1..6 {
-                for j in 0..12 {
-                    acc[j] += c[k][j] * w[k];
-                }
-            }
-            *y = acc;
+            *y = columns_times(&self.p_cols6, w);
             return;
         }
         for (yj, p) in y.iter_mut().zip(&self.p_rows) {
@@ -1185,17 +1191,7 @@ impl ReferenceProblem {
     /// order of the row sums.
     #[inline]
     fn wrench_of_unconstrained(&self, w: &Vec6) -> Vec6 {
-        let c = &self.ap_cols;
-        let mut ay = [0.0; 6];
-        for k in 0..6 {
-            ay[k] = c[0][k] * w[0];
-        }
-        for l in 1..6 {
-            for k in 0..6 {
-                ay[k] += c[l][k] * w[l];
-            }
-        }
-        ay
+        columns_times(&self.ap_cols, w)
     }
 
     /// [`Self::finish`] for the unconstrained optimum `y = P w` that [`Self::begin`] wrote
