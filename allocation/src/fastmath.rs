@@ -32,8 +32,19 @@ const C11: f64 = -1.0 / 11.0;
 /// The part of `pi/4` a double misses.
 const MOREBITS: f64 = 6.123_233_995_736_766e-17;
 
-/// `atan(z)` for `z` in `[0, 1]`. Both reductions are computed and one is selected, so the
-/// compiler can emit selects instead of a branch that random directions mispredict.
+/// Cephes' rational form `atan(t) = t + t s P(s) / Q(s)`, `s = t^2`, for `|t| <= 0.66`
+/// (relative error about 1e-16): the core of [`atan2_finite`] and of [`angle_between`].
+#[inline(always)]
+fn atan_rational(t: f64) -> f64 {
+    let s = t * t;
+    let p = (((P[0] * s + P[1]) * s + P[2]) * s + P[3]) * s + P[4];
+    let q = ((((s + Q[0]) * s + Q[1]) * s + Q[2]) * s + Q[3]) * s + Q[4];
+    t * s * p / q + t
+}
+
+/// `atan(z)` for `z` in `[0, 1]`. Both reductions are computed and one is selected; on the
+/// baseline x86-64 target the compiler makes those selects branches all the same (seen in the
+/// disassembly, session 14), which random directions mispredict: see [`angle_between`].
 #[inline]
 fn atan_unit(z: f64) -> f64 {
     let big = z > 0.66;
@@ -41,15 +52,13 @@ fn atan_unit(z: f64) -> f64 {
     let t = if big { reduced } else { z };
     let base = if big { FRAC_PI_4 } else { 0.0 };
     let extra = if big { 0.5 * MOREBITS } else { 0.0 };
-    let s = t * t;
-    let p = (((P[0] * s + P[1]) * s + P[2]) * s + P[3]) * s + P[4];
-    let q = ((((s + Q[0]) * s + Q[1]) * s + Q[2]) * s + Q[3]) * s + Q[4];
-    base + (t * s * p / q + t + extra)
+    base + (atan_rational(t) + extra)
 }
 
 /// Four-quadrant arc tangent of `y / x`, rad, in `[-pi, pi]`, for finite arguments not both
 /// zero (the caller guarantees it: a group's force above its direction threshold), with no
-/// checks, written with selects (no branch on the octant).
+/// checks, written with selects (which the compiler makes branches on the octant, see
+/// [`atan_unit`]).
 #[inline]
 #[must_use]
 pub fn atan2_finite(y: f64, x: f64) -> f64 {
@@ -92,11 +101,7 @@ pub fn angle_between(c: f64, d: f64, f: f64) -> f64 {
     }
     let den = f + d;
     if d > 0.0 && c.abs() <= 0.66 * den {
-        let t = c / den;
-        let s = t * t;
-        let p = (((P[0] * s + P[1]) * s + P[2]) * s + P[3]) * s + P[4];
-        let q = ((((s + Q[0]) * s + Q[1]) * s + Q[2]) * s + Q[3]) * s + Q[4];
-        2.0 * (t * s * p / q + t)
+        2.0 * atan_rational(c / den)
     } else {
         atan2_finite(c, d)
     }
