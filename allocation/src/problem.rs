@@ -10,7 +10,7 @@
 //! lies on the ray's line exactly, and the common case (ray not active) keeps the fast path.
 //! A failed group has both columns zeroed and the set `{0}`.
 
-use crate::fastmath::angle_between;
+use crate::fastmath::angle_between_pair;
 use crate::linalg::{Mat6, Vec6};
 use crate::{
     AllocError, AllocationInfo, AllocationOutput, AllocatorSettings, PriorityMode, Status,
@@ -20,6 +20,7 @@ use alloc::vec::Vec;
 use core::f64::consts::{FRAC_PI_2, PI, TAU};
 use omav_model::Vehicle;
 use omav_model::math::{sin_cos, sqrt};
+use wide::f64x2;
 
 /// Force below which a group's direction is treated as undefined: its tilt stays put, N.
 pub const FORCE_EPSILON_N: f64 = 1e-6;
@@ -481,6 +482,40 @@ fn check_setting(field: &'static str, v: f64, positive: bool) -> Result<(), Allo
         });
     }
     Ok(())
+}
+
+/// The read-out's lanes for a pair of groups (lane `l` for group `l` of the pair).
+#[derive(Debug, Clone, Copy, Default)]
+struct PairReadout {
+    /// The forces, N.
+    x: [[f64; 2]; 2],
+    /// The tilt steps from the previous directions, rad.
+    delta: [f64; 2],
+    /// The magnitudes `f = |x|`, N.
+    f: [f64; 2],
+    /// `1 / f`, 1/N.
+    inv_f: [f64; 2],
+    /// One rotor's speed `sqrt(f / k)`, rad/s (`k` the alive rotors' summed coefficients).
+    omega: [f64; 2],
+}
+
+/// [`PairReadout`] from two groups' forces `x`, previous unit directions `p` and `1 / k`,
+/// two lanes at once: the steps by [`angle_between_pair`]; `f`, `1 / f` and the speeds by the
+/// same correctly rounded operations, so the same bits, as one group at a time.
+#[inline]
+fn readout_pair(x: [[f64; 2]; 2], p: [[f64; 2]; 2], inv_k: [f64; 2]) -> PairReadout {
+    // Lanes: component 0 of both forces in one vector, component 1 in the other.
+    let [x0, x1] = f64x2::transpose([f64x2::new(x[0]), f64x2::new(x[1])]);
+    let [p0, p1] = f64x2::transpose([f64x2::new(p[0]), f64x2::new(p[1])]);
+    let f = (x0 * x0 + x1 * x1).sqrt();
+    let delta = angle_between_pair(x0 * p1 - x1 * p0, x0 * p0 + x1 * p1, f);
+    PairReadout {
+        x,
+        delta: delta.to_array(),
+        f: f.to_array(),
+        inv_f: (f64x2::ONE / f).to_array(),
+        omega: (f * f64x2::new(inv_k)).sqrt().to_array(),
+    }
 }
 
 impl ReferenceProblem {
@@ -1239,102 +1274,127 @@ impl ReferenceProblem {
         // True while every group's rotors make exactly its force: then the achieved wrench is
         // `A y` (up to rounding), already computed.
         let mut exact = true;
-        for i in 0..n {
-            let g = &groups[i];
+        // The group's force in body coordinates (a fixed-tilt group's solver coordinates are
+        // along and across its direction).
+        let force = |i: usize| {
             let yi = [y[2 * i], y[2 * i + 1]];
-            let x = if g.tilt == TiltKind::Fixed {
-                let d = g.fixed_dir;
+            if groups[i].tilt == TiltKind::Fixed {
+                let d = groups[i].fixed_dir;
                 [yi[1] * d[0] + yi[0] * d[1], yi[1] * d[1] - yi[0] * d[0]]
             } else {
                 yi
-            };
-            forces[2 * i] = x[0];
-            forces[2 * i + 1] = x[1];
-            let f = sqrt(dot(x, x));
-            let prev = prev_tilts[i];
-            let mut tilt = prev;
-            if g.tilt == TiltKind::Fixed {
-                tilt = g.tilt_min;
-                prev_dirs[i] = g.fixed_dir;
-            } else if f > FORCE_EPSILON_N && g.r > 0.0 {
-                let pd = prev_dirs[i];
-                // Angle from the previous direction: continuous, no 2 pi jumps.
-                let delta =
-                    angle_between(x[0] * pd[1] - x[1] * pd[0], x[0] * pd[0] + x[1] * pd[1], f);
-                tilt = prev + delta;
-                // Past a range end by a turn's worth: the same direction a turn back (only
-                // when that lies in the range; a rounding excess at an end must not send the
-                // tilt to the far end of the window, measured: it left the direction and the
-                // tilt one rate step apart).
-                if g.tilt == TiltKind::Limited {
-                    if tilt > g.tilt_max && tilt - TAU >= g.tilt_min {
-                        tilt -= TAU;
-                    } else if tilt < g.tilt_min && tilt + TAU <= g.tilt_max {
-                        tilt += TAU;
-                    }
+            }
+        };
+        // Blocks of up to six groups: their three pairs' lanes first (the last group twice
+        // for an odd count), independent chains of divisions and square roots that overlap
+        // when nothing else comes between them, then each group's output.
+        let mut b0 = 0;
+        while b0 < n {
+            let mut lanes = [PairReadout::default(); 3];
+            for (k, lane) in lanes.iter_mut().enumerate() {
+                let i = (b0 + 2 * k).min(n - 1);
+                let j = (i + 1).min(n - 1);
+                *lane = readout_pair(
+                    [force(i), force(j)],
+                    [prev_dirs[i], prev_dirs[j]],
+                    [groups[i].inv_k_alive, groups[j].inv_k_alive],
+                );
+            }
+            for l in 0..6 {
+                let i = b0 + l;
+                if i >= n {
+                    break;
                 }
-                if g.tilt == TiltKind::Limited || dt > 0.0 {
-                    let (lo, hi) = g.step_interval(prev, dt);
-                    tilt = if tilt < lo {
+                let g = &groups[i];
+                let (lane, m) = (&lanes[l / 2], l % 2);
+                let (x, f) = (lane.x[m], lane.f[m]);
+                forces[2 * i] = x[0];
+                forces[2 * i + 1] = x[1];
+                let prev = prev_tilts[i];
+                let mut tilt = prev;
+                if g.tilt == TiltKind::Fixed {
+                    tilt = g.tilt_min;
+                    prev_dirs[i] = g.fixed_dir;
+                } else if f > FORCE_EPSILON_N && g.r > 0.0 {
+                    // Angle from the previous direction: continuous, no 2 pi jumps.
+                    tilt = prev + lane.delta[m];
+                    // Past a range end by a turn's worth: the same direction a turn back (only
+                    // when that lies in the range; a rounding excess at an end must not send the
+                    // tilt to the far end of the window, measured: it left the direction and the
+                    // tilt one rate step apart).
+                    if g.tilt == TiltKind::Limited {
+                        if tilt > g.tilt_max && tilt - TAU >= g.tilt_min {
+                            tilt -= TAU;
+                        } else if tilt < g.tilt_min && tilt + TAU <= g.tilt_max {
+                            tilt += TAU;
+                        }
+                    }
+                    if g.tilt == TiltKind::Limited || dt > 0.0 {
+                        let (lo, hi) = g.step_interval(prev, dt);
+                        tilt = if tilt < lo {
+                            lo
+                        } else if tilt > hi {
+                            hi
+                        } else {
+                            tilt
+                        };
+                    }
+                    let inv = lane.inv_f[m];
+                    prev_dirs[i] = [x[0] * inv, x[1] * inv];
+                } else {
+                    // Too little force for a direction: the rotors keep the previous one.
+                    exact = false;
+                }
+                tilts[i] = tilt;
+                prev_tilts[i] = tilt;
+                // Rotor speeds: one speed per group, clamped to each rotor's limits.
+                let omega = lane.omega[m];
+                let range = g.rotor_start..g.rotor_start + g.rotor_count;
+                let speeds = &mut out.rotor_speeds_rad_s[range.clone()];
+                let (smin, smax) = (
+                    &self.rotor_min[range.clone()],
+                    &self.rotor_max[range.clone()],
+                );
+                if g.intact
+                    && let Some((lo, hi)) = g.uniform_speeds
+                {
+                    // (Comparisons, not f64::max/min: the speed is finite, no NaN rule needed.)
+                    let c = if omega < lo {
                         lo
-                    } else if tilt > hi {
+                    } else if omega > hi {
                         hi
                     } else {
-                        tilt
+                        omega
                     };
-                }
-                let inv = 1.0 / f;
-                prev_dirs[i] = [x[0] * inv, x[1] * inv];
-            } else {
-                // Too little force for a direction: the rotors keep the previous one.
-                exact = false;
-            }
-            tilts[i] = tilt;
-            prev_tilts[i] = tilt;
-            // Rotor speeds: one speed per group, clamped to each rotor's limits.
-            let omega = sqrt(f * g.inv_k_alive);
-            let range = g.rotor_start..g.rotor_start + g.rotor_count;
-            let speeds = &mut out.rotor_speeds_rad_s[range.clone()];
-            let (smin, smax) = (
-                &self.rotor_min[range.clone()],
-                &self.rotor_max[range.clone()],
-            );
-            if g.intact
-                && let Some((lo, hi)) = g.uniform_speeds
-            {
-                // (Comparisons, not f64::max/min: the speed is finite, no NaN rule needed.)
-                let c = if omega < lo {
-                    lo
-                } else if omega > hi {
-                    hi
-                } else {
-                    omega
-                };
-                exact &= c == omega;
-                // (The common pair written directly: a fill of unknown length is a memset call.)
-                if let [a, b] = speeds {
-                    *a = c;
-                    *b = c;
-                } else {
-                    speeds.fill(c);
-                }
-            } else if g.intact {
-                for ((s, &lo), &hi) in speeds.iter_mut().zip(smin).zip(smax) {
-                    let c = omega.max(lo).min(hi);
                     exact &= c == omega;
-                    *s = c;
-                }
-            } else {
-                exact = false;
-                let failed = &self.rotor_failed[range];
-                for (((s, &lo), &hi), &dead) in speeds.iter_mut().zip(smin).zip(smax).zip(failed) {
-                    *s = if g.r == 0.0 || dead {
-                        0.0
+                    // (The common pair written directly: a fill of unknown length is a memset call.)
+                    if let [a, b] = speeds {
+                        *a = c;
+                        *b = c;
                     } else {
-                        omega.max(lo).min(hi)
-                    };
+                        speeds.fill(c);
+                    }
+                } else if g.intact {
+                    for ((s, &lo), &hi) in speeds.iter_mut().zip(smin).zip(smax) {
+                        let c = omega.max(lo).min(hi);
+                        exact &= c == omega;
+                        *s = c;
+                    }
+                } else {
+                    exact = false;
+                    let failed = &self.rotor_failed[range];
+                    for (((s, &lo), &hi), &dead) in
+                        speeds.iter_mut().zip(smin).zip(smax).zip(failed)
+                    {
+                        *s = if g.r == 0.0 || dead {
+                            0.0
+                        } else {
+                            omega.max(lo).min(hi)
+                        };
+                    }
                 }
             }
+            b0 += 6;
         }
         let achieved = if exact { *ay } else { self.rotor_wrench(out) };
         let mut unallocated = [0.0; 6];
@@ -1399,6 +1459,43 @@ impl ReferenceProblem {
 mod tests {
     use super::*;
     use crate::test_support::{uniform, vehicles, wrench};
+
+    /// The read-out's pair lanes give one group at a time's bits for `f = |x|`, `1 / f` and
+    /// the speed `sqrt(f / k)`, and its steps match libm's `atan2` of the same cross and dot
+    /// products to 1e-15 rad (100,000 pairs: forces up to 40 N, random previous directions).
+    #[test]
+    fn the_pair_readout_is_the_one_group_readout() {
+        let mut u = uniform(0x9a1e);
+        for _ in 0..100_000 {
+            let mut x = [[0.0; 2]; 2];
+            let mut p = [[0.0; 2]; 2];
+            let mut inv_k = [0.0; 2];
+            for l in 0..2 {
+                x[l] = [40.0 * (u() - 0.5), 40.0 * (u() - 0.5)];
+                let a = 7.0 * u();
+                p[l] = [libm::sin(a), libm::cos(a)];
+                inv_k[l] = 1e6 * (0.5 + u());
+            }
+            let r = readout_pair(x, p, inv_k);
+            for l in 0..2 {
+                let f = sqrt(dot(x[l], x[l]));
+                assert_eq!(r.x[l], x[l]);
+                assert_eq!(r.f[l].to_bits(), f.to_bits());
+                assert_eq!(r.inv_f[l].to_bits(), (1.0 / f).to_bits());
+                assert_eq!(r.omega[l].to_bits(), sqrt(f * inv_k[l]).to_bits());
+                let (c, d) = (
+                    x[l][0] * p[l][1] - x[l][1] * p[l][0],
+                    x[l][0] * p[l][0] + x[l][1] * p[l][1],
+                );
+                let want = libm::atan2(c, d);
+                assert!(
+                    (r.delta[l] - want).abs() <= 1e-15,
+                    "{} against {want}",
+                    r.delta[l]
+                );
+            }
+        }
+    }
 
     /// `P w` and `A P w` by columns (six groups) are the row sums' exact bits: the same
     /// products added in the same order, so the change of layout changed no call's path.
