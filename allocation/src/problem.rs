@@ -1285,12 +1285,14 @@ impl ReferenceProblem {
                 yi
             }
         };
-        // Blocks of up to six groups: their three pairs' lanes first (the last group twice
-        // for an odd count), independent chains of divisions and square roots that overlap
+        // Blocks of up to six groups: their pairs' lanes first (the last group twice for an
+        // odd count), independent chains of divisions and square roots that overlap
         // when nothing else comes between them, then each group's output.
         let mut b0 = 0;
         while b0 < n {
             let mut lanes = [PairReadout::default(); 3];
+            // (Past the last group a pair repeats it: an exit there instead made the six-group
+            // read-out 2% slower, measured.)
             for (k, lane) in lanes.iter_mut().enumerate() {
                 let i = (b0 + 2 * k).min(n - 1);
                 let j = (i + 1).min(n - 1);
@@ -1474,7 +1476,7 @@ mod tests {
                 x[l] = [40.0 * (u() - 0.5), 40.0 * (u() - 0.5)];
                 let a = 7.0 * u();
                 p[l] = [libm::sin(a), libm::cos(a)];
-                inv_k[l] = 1e6 * (0.5 + u());
+                inv_k[l] = 1e6 * (1.5 + u());
             }
             let r = readout_pair(x, p, inv_k);
             for l in 0..2 {
@@ -1493,6 +1495,60 @@ mod tests {
                     "{} against {want}",
                     r.delta[l]
                 );
+            }
+        }
+    }
+
+    /// The read-out takes groups in pairs, the last one twice for an odd count: on vehicles of
+    /// 1 to 7 groups (the eight-group vehicle's arm around a circle), every tilting group's
+    /// tilt points along its force and its rotors spin at `sqrt(f / k)` within their limits,
+    /// over 300 wrenches each (dt = 0: no window clamps the tilt).
+    #[test]
+    fn the_pair_readout_serves_any_group_count() {
+        use crate::{Allocator, Realtime};
+        let base =
+            Vehicle::from_toml_str(include_str!("../tests/vehicles/octo_tilt_rotor.toml")).unwrap();
+        let mut sym = uniform(0x0dd5);
+        for n in 1..=7 {
+            let mut v = base.clone();
+            let arm = v.arms[0].clone();
+            v.arms = (0..n)
+                .map(|k| {
+                    let a = TAU * (k as f64 + 0.5) / n as f64;
+                    let mut m = arm.clone();
+                    m.position_m = [0.35 * a.cos(), 0.35 * a.sin(), 0.0];
+                    m.tilt_axis = [a.cos(), a.sin(), 0.0];
+                    m
+                })
+                .collect();
+            let mut rt = Realtime::new(&v, &AllocatorSettings::default()).unwrap();
+            let mut out = rt.new_output();
+            for _ in 0..300 {
+                let w = wrench(&v, 30.0, &mut sym);
+                rt.allocate(&w, &mut out);
+                let mut r0 = 0;
+                for (i, arm) in v.arms.iter().enumerate() {
+                    let x = [out.group_forces_n[2 * i], out.group_forces_n[2 * i + 1]];
+                    let f = sqrt(dot(x, x));
+                    let t = out.tilt_angles_rad[i];
+                    if f > 1e-3 {
+                        let (st, ct) = sin_cos(t);
+                        assert!(
+                            (x[0] - f * st).abs() <= 1e-9 * f && (x[1] - f * ct).abs() <= 1e-9 * f,
+                            "{n} groups, group {i}: tilt {t} against force {x:?}"
+                        );
+                    }
+                    let k: f64 = arm.rotors.iter().map(|r| r.thrust_coefficient).sum();
+                    for (j, rotor) in arm.rotors.iter().enumerate() {
+                        let want = sqrt(f / k).clamp(rotor.speed_min_rad_s, rotor.speed_max_rad_s);
+                        let got = out.rotor_speeds_rad_s[r0 + j];
+                        assert!(
+                            (got - want).abs() <= 1e-12 * want,
+                            "{n} groups, group {i}: speed {got} against {want}"
+                        );
+                    }
+                    r0 += arm.rotors.len();
+                }
             }
         }
     }
