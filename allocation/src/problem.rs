@@ -500,15 +500,20 @@ struct PairReadout {
 }
 
 /// [`PairReadout`] from two groups' forces `x`, previous unit directions `p` and `1 / k`,
-/// two lanes at once: the steps by [`angle_between_pair`]; `f`, `1 / f` and the speeds by the
-/// same correctly rounded operations, so the same bits, as one group at a time.
+/// two lanes at once: the steps by [`angle_between_pair`] when `steps` (else zero: neither
+/// group tilts, or the pair is past the last group); `f`, `1 / f` and the speeds by the same
+/// correctly rounded operations, so the same bits, as one group at a time.
 #[inline]
-fn readout_pair(x: [[f64; 2]; 2], p: [[f64; 2]; 2], inv_k: [f64; 2]) -> PairReadout {
+fn readout_pair(x: [[f64; 2]; 2], p: [[f64; 2]; 2], inv_k: [f64; 2], steps: bool) -> PairReadout {
     // Lanes: component 0 of both forces in one vector, component 1 in the other.
     let [x0, x1] = f64x2::transpose([f64x2::new(x[0]), f64x2::new(x[1])]);
     let [p0, p1] = f64x2::transpose([f64x2::new(p[0]), f64x2::new(p[1])]);
     let f = (x0 * x0 + x1 * x1).sqrt();
-    let delta = angle_between_pair(x0 * p1 - x1 * p0, x0 * p0 + x1 * p1, f);
+    let delta = if steps {
+        angle_between_pair(x0 * p1 - x1 * p0, x0 * p0 + x1 * p1, f)
+    } else {
+        f64x2::ZERO
+    };
     PairReadout {
         x,
         delta: delta.to_array(),
@@ -1291,15 +1296,18 @@ impl ReferenceProblem {
         let mut b0 = 0;
         while b0 < n {
             let mut lanes = [PairReadout::default(); 3];
-            // (Past the last group a pair repeats it: an exit there instead made the six-group
-            // read-out 2% slower, measured.)
+            // (Past the last group a pair repeats it without its steps: an exit there instead
+            // made the six-group read-out 2% slower, measured.)
             for (k, lane) in lanes.iter_mut().enumerate() {
                 let i = (b0 + 2 * k).min(n - 1);
                 let j = (i + 1).min(n - 1);
+                let tilting = |g: &Group| g.tilt != TiltKind::Fixed;
+                let steps = b0 + 2 * k < n && (tilting(&groups[i]) || tilting(&groups[j]));
                 *lane = readout_pair(
                     [force(i), force(j)],
                     [prev_dirs[i], prev_dirs[j]],
                     [groups[i].inv_k_alive, groups[j].inv_k_alive],
+                    steps,
                 );
             }
             for l in 0..6 {
@@ -1478,7 +1486,7 @@ mod tests {
                 p[l] = [libm::sin(a), libm::cos(a)];
                 inv_k[l] = 1e6 * (1.5 + u());
             }
-            let r = readout_pair(x, p, inv_k);
+            let r = readout_pair(x, p, inv_k, true);
             for l in 0..2 {
                 let f = sqrt(dot(x[l], x[l]));
                 assert_eq!(r.x[l], x[l]);
