@@ -1481,7 +1481,8 @@ mod tests {
             let mut p = [[0.0; 2]; 2];
             let mut inv_k = [0.0; 2];
             for l in 0..2 {
-                x[l] = [40.0 * (u() - 0.5), 40.0 * (u() - 0.5)];
+                // (`u` is uniform on [-1, 1).)
+                x[l] = [40.0 * u(), 40.0 * u()];
                 let a = 7.0 * u();
                 p[l] = [libm::sin(a), libm::cos(a)];
                 inv_k[l] = 1e6 * (1.5 + u());

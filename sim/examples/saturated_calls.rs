@@ -10,8 +10,8 @@
 //! The argument is the number of calls (default 40,000, the bench's; with 0 only the
 //! sequences are built, whose instructions to subtract). It prints the calls' time
 //! percentiles (noisy: use the bench for timing) and their total iterations (deterministic:
-//! a change in the solver's path shows), and how many calls end with 0, 1, 2, ... groups below
-//! their thrust limit (off their discs' arcs). A second argument, a phase's name (`start`,
+//! a change in the solver's path shows), how many calls end with 0, 1, 2, ... groups below
+//! their thrust limit (off their discs' arcs) and how many take 0, 1, 2, ... iterations. A second argument, a phase's name (`start`,
 //! `wrench_dual`, `primal`, `dual_active_set`, `interior_point`; `-` for whole calls), runs
 //! that phase alone instead (`Realtime::run_phase`), to profile it. A third, a vehicle TOML
 //! file (e.g. `allocation/tests/vehicles/octo_tilt_rotor.toml`), replays the bench's saturated
@@ -62,6 +62,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .map(|a| (a.thrust_max_n() * (1.0 - 1e-9)).powi(2))
         .collect();
     let mut below = vec![0usize; limits.len() + 1];
+    // Calls by their iteration count (the last entry: that many or more).
+    let mut by_iterations = [0usize; 16];
     for w in saturated.wrenches.iter().take(calls) {
         let t0 = Instant::now();
         let steps = match phase {
@@ -70,6 +72,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         };
         times.push(t0.elapsed().as_secs_f64() * 1e6);
         iterations += u64::from(steps);
+        by_iterations[(steps as usize).min(by_iterations.len() - 1)] += 1;
         let x = &out.group_forces_n;
         let k = (0..limits.len())
             .filter(|&i| x[2 * i] * x[2 * i] + x[2 * i + 1] * x[2 * i + 1] < limits[i])
@@ -89,5 +92,6 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         q(0.99)
     );
     println!("calls by groups below their thrust limit at the end (0, 1, ...): {below:?}");
+    println!("calls by iterations (0, 1, ..., 15 or more): {by_iterations:?}");
     Ok(())
 }
