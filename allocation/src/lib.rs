@@ -83,7 +83,16 @@
 //! the precomputed `H = A^T W A + lambda I` (`J` is the identity on a free group and one
 //! unit vector on an arc or a line): as `J^T (H J)` from `H`'s rows for six groups (run at
 //! a compiled group count), group pair by group pair from its 2 x 2 blocks otherwise; it is
-//! factored at a compiled size per variable count.
+//! factored at a compiled size per variable count. For six groups whose sets are discs or
+//! wedges, while every group is free or on its arc (most saturated calls without the rate
+//! limit), the loop runs as a lean copy (`Primal::lean` in `primal.rs`: every array on the
+//! stack at a compiled variable count, six plus the free groups, without the general loop's
+//! per-group buffers and bookkeeping) with the same arithmetic in the same order, so the same
+//! path to the bit (tested against the general loop, and over 24,000,000 random calls);
+//! where the general loop's rarer machinery is needed (a KKT-tight point the certificate
+//! does not prove, a wedge's edge within the step, a slow or crawling step, a failed line
+//! search) it hands its point over, and the general loop goes on as if it had taken those
+//! steps itself.
 //! A step that decreases `F` by less than 0.1% while the reduced gradient stays above a tenth
 //! of its scale is slow (a near-degenerate optimum, see the weaknesses): after one, full
 //! steps get a second-order correction (the retraction's curvature moves the wrench at

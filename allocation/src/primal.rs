@@ -90,6 +90,43 @@ pub(crate) struct Blocks<'a> {
     pub(crate) gram: &'a [[f64; 4]],
 }
 
+/// How the lean loop ([`Primal::lean`]) ends: the point certified, the cap reached, handed
+/// over to the general loop, or its modes changed (the loop goes on at the new variable count). With the
+/// point's `F`, residual `W (A y - w)`, and whether an accepted Newton step reached it.
+#[derive(Debug, Clone, Copy)]
+enum LeanExit {
+    Certified,
+    Capped,
+    Handover {
+        f: f64,
+        wr: Vec6,
+        after_step: bool,
+        counters: Counters,
+    },
+    Remodel {
+        f: f64,
+        wr: Vec6,
+        after_step: bool,
+    },
+}
+
+/// The general loop's counters of unusual steps (see `SLOW_STEPS` and `CRAWL_DEC`) that an
+/// accepted step sets: F's rounding reached, a slow step, a crawling one.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+struct Counters {
+    stalled: bool,
+    slow: u32,
+    last_crawled: bool,
+}
+
+/// What the lean loop ([`Primal::lean`]) reads besides the point.
+#[derive(Debug, Clone, Copy)]
+struct LeanRun<'a> {
+    w: &'a Vec6,
+    limits: Limits,
+    g_blocks: &'a [Mat6],
+}
+
 /// A run's cap on Newton steps and its gap tolerance (`tol_abs + tol_rel F`).
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct Limits {
@@ -337,7 +374,7 @@ pub(crate) struct Primal {
     no_early: bool,
     early: Vec<bool>,
     y_try: Vec<f64>,
-    grad: Vec<[f64; 2]>,
+    pub(crate) grad: Vec<[f64; 2]>,
     /// Variables per group: count (0, 1 or 2), their `J` columns (2-vectors) and the index of
     /// the first in the restricted problem.
     var_count: Vec<usize>,
@@ -376,6 +413,12 @@ pub(crate) struct Primal {
     /// run starting at that very point reuse them (taken once). Other group counts keep none
     /// and evaluate as before.
     known: Option<([f64; 12], f64, Vec6)>,
+    /// The lean loop ([`Self::lean`]) runs where it applies (off only in a test that compares
+    /// the two loops).
+    pub(crate) lean_on: bool,
+    /// Steps the lean loop took (a test's evidence that it ran).
+    #[cfg(test)]
+    pub(crate) lean_steps: u64,
 }
 
 /// A group's diagonal block `M_i = A_i^T W A_i + lambda I` of the Hessian (symmetric,
@@ -439,6 +482,27 @@ fn block_move(set: &GroupSet, b: &Block2, y: [f64; 2], v: [f64; 2]) -> ([f64; 2]
     (d, change)
 }
 
+/// The lean loop's trial point: `y + alpha dy`, arcs retracted onto their circles (as
+/// [`Primal::retract`]).
+#[inline(always)]
+fn lean_retract(
+    y: &[f64; 12],
+    dy: &[[f64; 2]; 6],
+    arc: &[bool; 6],
+    r: &[f64; 6],
+    alpha: f64,
+) -> [f64; 12] {
+    let mut yt = [0.0; 12];
+    for i in 0..6 {
+        let mut q = [y[2 * i] + alpha * dy[i][0], y[2 * i + 1] + alpha * dy[i][1]];
+        if arc[i] {
+            q = onto_circle(q, r[i]);
+        }
+        (yt[2 * i], yt[2 * i + 1]) = (q[0], q[1]);
+    }
+    yt
+}
+
 /// `[c0 . v, c1 . v]` from interleaved columns.
 #[inline]
 fn columns_dot2(c: &[[f64; 2]; 6], v: &Vec6) -> [f64; 2] {
@@ -474,6 +538,9 @@ impl Primal {
             group_block: vec![(f64::INFINITY, PMode::Free); n],
             soc_step: vec![0.0; k],
             soc_y: vec![0.0; 2 * n],
+            lean_on: true,
+            #[cfg(test)]
+            lean_steps: 0,
             h12: [[0.0; 12]; 12],
             rz: [[0.0; 12]; 12],
             rz_n: if n == 6 { Vec::new() } else { vec![0.0; k * k] },
@@ -846,8 +913,6 @@ impl Primal {
         // steepest, each costing a factorization; measured, six in a row).
         let mut early_tried = false;
         let mut ratio;
-        // The current point was reached by an accepted Newton step.
-        let mut after_step = false;
         // The one step past a solved restricted problem was taken (see `polish` below).
         let mut polished = false;
         // The last two accepted steps crawled / the last one did, and its reduced gradient's
@@ -855,6 +920,50 @@ impl Primal {
         let mut crawling = false;
         let mut last_crawled = false;
         let mut prev_ratio = f64::INFINITY;
+        // The current point was reached by an accepted Newton step.
+        let mut after_step = false;
+        // The lean loop first while its conditions hold (six groups on discs, free or on
+        // their arcs); a change of modes it makes itself re-enters it at the new count.
+        while NG == 6
+            && self.lean_on
+            && let Some(k) = self.lean_size(p)
+        {
+            let run = LeanRun {
+                w,
+                limits,
+                g_blocks,
+            };
+            let state = (&mut iterations, &mut prev_ratio, &mut early_tried);
+            let at = (f, wr);
+            let exit = match k {
+                6 => self.lean::<6>(p, run, state, at, after_step),
+                7 => self.lean::<7>(p, run, state, at, after_step),
+                8 => self.lean::<8>(p, run, state, at, after_step),
+                9 => self.lean::<9>(p, run, state, at, after_step),
+                10 => self.lean::<10>(p, run, state, at, after_step),
+                11 => self.lean::<11>(p, run, state, at, after_step),
+                _ => self.lean::<12>(p, run, state, at, after_step),
+            };
+            match exit {
+                LeanExit::Certified => return (PrimalOutcome::Certified, iterations),
+                LeanExit::Capped => return (PrimalOutcome::Capped, iterations),
+                LeanExit::Handover {
+                    f: f1,
+                    wr: wr1,
+                    after_step: a,
+                    counters: c,
+                } => {
+                    (f, wr, after_step) = (f1, wr1, a);
+                    (stalled, slow, last_crawled) = (c.stalled, c.slow, c.last_crawled);
+                    break;
+                }
+                LeanExit::Remodel {
+                    f: f1,
+                    wr: wr1,
+                    after_step: a,
+                } => (f, wr, after_step) = (f1, wr1, a),
+            }
+        }
         loop {
             let scale = self.gradients::<NG>(p, &wr);
             // Variables per group (their J columns) and the reduced gradient `-J^T grad F`.
@@ -1547,6 +1656,375 @@ impl Primal {
             }
         }
         Some(false)
+    }
+
+    /// The lean loop's variable count (six plus the free groups) when it applies: six
+    /// groups, every set a disc, every group free or on its arc.
+    fn lean_size(&self, p: &ReferenceProblem) -> Option<usize> {
+        let mut k = 6;
+        for i in 0..6 {
+            if !matches!(p.sets.get(i)?.kind, SetKind::Disc | SetKind::Wedge) {
+                return None;
+            }
+            match self.mode[i] {
+                PMode::Arc => {}
+                PMode::Free => k += 1,
+                _ => return None,
+            }
+        }
+        Some(k)
+    }
+
+    /// The primal method's loop for six groups whose sets are discs or wedges, each group free
+    /// or on its arc, at a compiled variable count `N` (six plus the free groups), every
+    /// array on the stack. It takes the general loop's steps with the same arithmetic in the
+    /// same order (the same bits, so the same path to the step): Newton steps with the arcs'
+    /// multipliers (clamped if indefinite), the releases before the restricted problem is
+    /// solved (every wrong-sign arc from a decrement of 1e-4 of F, the steepest one early),
+    /// the whole step projected when a free group's disc blocks it, Armijo's search, the
+    /// blocking group settled on its arc; a change of modes returns `Remodel` and the caller
+    /// re-enters at the new count. It returns `Handover` where the general loop's rarer
+    /// machinery is needed (a KKT-tight point the certificate does not prove, a wedge's edge
+    /// within the step, a group blocked at once, a failed factorization or line search), and
+    /// after a slow, crawling or stalled step with the counters that step set; the general
+    /// loop goes on from `self.y` as if it had taken those steps itself (a step declined
+    /// there is computed again). `Certified` and `Capped` leave the point's gradients and
+    /// multipliers where the general loop leaves them.
+    fn lean<const N: usize>(
+        &mut self,
+        p: &ReferenceProblem,
+        run: LeanRun<'_>,
+        state: (&mut u32, &mut f64, &mut bool),
+        (mut f, mut wr): (f64, Vec6),
+        mut after_step: bool,
+    ) -> LeanExit {
+        let LeanRun {
+            w,
+            limits,
+            g_blocks,
+        } = run;
+        let (iterations, prev_ratio, early_tried) = state;
+        // Anti-cycling flags a release set, cleared by the next accepted step.
+        let mut flagged = self.released[..6]
+            .iter()
+            .chain(&self.early[..6])
+            .chain(&self.pinned[..6])
+            .any(|&b| b);
+        let mut y: [f64; 12] = core::array::from_fn(|j| self.y[j]);
+        // Per variable: its group, and which of a free group's two components (arcs: 0).
+        let mut vg = [0usize; N];
+        let mut comp = [0usize; N];
+        let mut arc = [false; 6];
+        let mut o = 0;
+        for i in 0..6 {
+            arc[i] = self.mode[i] == PMode::Arc;
+            let count = if arc[i] { 1 } else { 2 };
+            for c in 0..count {
+                if o < N {
+                    (vg[o], comp[o]) = (i, c);
+                }
+                o += 1;
+            }
+        }
+        if o != N {
+            return LeanExit::Handover {
+                f,
+                wr,
+                after_step,
+                counters: Counters::default(),
+            };
+        }
+        let r: [f64; 6] = core::array::from_fn(|i| p.sets[i].r);
+        let inv_r: [f64; 6] = core::array::from_fn(|i| 1.0 / r[i]);
+        loop {
+            // The gradients and their largest component (`gradients`).
+            let mut g = [[0.0; 2]; 6];
+            let mut scale = 0.0;
+            let mut mu = [0.0; 6];
+            for i in 0..6 {
+                let yi = [y[2 * i], y[2 * i + 1]];
+                let h = columns_dot2(&self.cols2[i], &wr);
+                g[i] = [h[0] + p.lambda * yi[0], h[1] + p.lambda * yi[1]];
+                for x in g[i] {
+                    if x.abs() > scale {
+                        scale = x.abs();
+                    }
+                }
+                if arc[i] && r[i] > 0.0 {
+                    mu[i] = -dot(yi, g[i]) / (r[i] * r[i]);
+                }
+            }
+            // Directions and the reduced gradient.
+            let mut vd = [[0.0; 2]; N];
+            let mut rhs = [0.0; N];
+            for v in 0..N {
+                let i = vg[v].min(5);
+                if arc[i] {
+                    let inv = inv_r[i];
+                    vd[v] = [y[2 * i + 1] * inv, -y[2 * i] * inv];
+                    rhs[v] = -dot(vd[v], g[i]);
+                } else {
+                    let c = comp[v].min(1);
+                    vd[v][c] = 1.0;
+                    rhs[v] = -g[i][c];
+                }
+            }
+            let wrong_sign = mu.iter().any(|&m| m < 0.0);
+            let reduced = max_abs(&rhs);
+            let ratio = reduced / scale.max(1e-300);
+            if reduced <= KKT_REL * scale {
+                if after_step {
+                    self.y[..12].copy_from_slice(&y);
+                    self.grad[..6].copy_from_slice(&g);
+                    let tol = p.tolerance(limits.tol_abs, limits.tol_rel, f, &wr, w);
+                    if self.gap_bound_n::<6>(p, g_blocks, tol) <= tol {
+                        // The multipliers at the point, as the general loop leaves them.
+                        self.mu[..6].copy_from_slice(&mu);
+                        return LeanExit::Certified;
+                    }
+                }
+                return self.lean_handover(&y, f, wr, after_step);
+            }
+            // The Newton system `J^T H J + diag(mu)`: `newton_fixed`'s six-group assembly
+            // (`T = H J`, then `J^T T`) in the same order, the lower triangle's entries only.
+            // A wrong-sign multiplier enters as it is, clamped at 0 if that is indefinite.
+            let mut m = [[0.0; N]; N];
+            let mut factored = false;
+            for clamp in [false, true] {
+                if clamp && !wrong_sign {
+                    break;
+                }
+                for u in 0..N {
+                    let i = vg[u].min(5);
+                    let d = vd[u];
+                    for v in 0..u + 1 {
+                        let j = vg[v].min(5);
+                        let e = vd[v];
+                        let (r0, r1) = (&self.h12[2 * j], &self.h12[2 * j + 1]);
+                        let t0 = e[0] * r0[2 * i] + e[1] * r1[2 * i];
+                        let t1 = e[0] * r0[2 * i + 1] + e[1] * r1[2 * i + 1];
+                        m[u][v] = d[0] * t0 + d[1] * t1;
+                    }
+                    let curv = if arc[i] { mu[i] } else { 0.0 };
+                    m[u][u] += if clamp && curv < 0.0 { 0.0 } else { curv };
+                }
+                if ldl_padded(&mut m) {
+                    factored = true;
+                    break;
+                }
+            }
+            if !factored {
+                return self.lean_handover(&y, f, wr, after_step);
+            }
+            let mut x = rhs;
+            ldl_padded_solve(&m, &mut x);
+            let mut dec = 0.0;
+            for v in 0..N {
+                dec += rhs[v] * x[v];
+            }
+            // The general loop's releases before the restricted problem is solved (`solved`
+            // is false here: the point is not KKT-tight): every wrong-sign arc from a
+            // decrement of 1e-4 of F, the steepest one early from EARLY_RELEASE.
+            let released = if dec <= 1e-4 * f.abs() {
+                wrong_sign && self.lean_release(p, &mu, &g, false)
+            } else if dec <= EARLY_RELEASE * f.abs() && !*early_tried {
+                *early_tried = true;
+                wrong_sign && self.lean_release(p, &mu, &g, true)
+            } else {
+                false
+            };
+            if released {
+                if *iterations >= limits.max_it {
+                    return self.lean_capped(&y, &mu, &g);
+                }
+                *iterations += 1;
+                return self.lean_remodel(&y, f, wr, false);
+            }
+            if *iterations >= limits.max_it {
+                return self.lean_capped(&y, &mu, &g);
+            }
+            // The step per group, and the first free group whose full step leaves its disc
+            // (`consider`'s order: the smallest crossing, the first group at a tie).
+            let mut dy = [[0.0; 2]; 6];
+            for v in 0..N {
+                let i = vg[v].min(5);
+                if arc[i] {
+                    dy[i] = [vd[v][0] * x[v], vd[v][1] * x[v]];
+                } else {
+                    dy[i][comp[v].min(1)] = x[v];
+                }
+            }
+            let mut alpha_max = 1.0;
+            let mut block = None;
+            for i in 0..6 {
+                // A wedge's edge within the step: the general loop's case.
+                let set = &p.sets[i];
+                for hi in [true, false] {
+                    if let Some(a) = edge_crossing(set, [y[2 * i], y[2 * i + 1]], dy[i], hi)
+                        && a < 1.0
+                    {
+                        return self.lean_handover(&y, f, wr, after_step);
+                    }
+                }
+                if arc[i] {
+                    continue;
+                }
+                let (yi, d) = ([y[2 * i], y[2 * i + 1]], dy[i]);
+                let qa = dot(d, d);
+                if qa > 0.0 {
+                    let qb = dot(yi, d);
+                    let qc = dot(yi, yi) - r[i] * r[i];
+                    let disc = (qb * qb - qa * qc).max(0.0);
+                    let a = if qc >= 0.0 && qb >= 0.0 {
+                        0.0
+                    } else {
+                        ((-qb + sqrt(disc)) / qa).max(0.0)
+                    };
+                    if a < alpha_max {
+                        alpha_max = a;
+                        block = Some(i);
+                    }
+                }
+            }
+            if block.is_some() {
+                // Blocked at once: the general loop's case (rare).
+                if alpha_max <= ALPHA_AT_ONCE {
+                    return self.lean_handover(&y, f, wr, after_step);
+                }
+                // The whole step projected onto the sets first (it counts as an iteration).
+                let mut yt = lean_retract(&y, &dy, &arc, &r, 1.0);
+                p.project_all(&mut yt);
+                let (ft, wt) = Self::objective::<6>(p, &yt, w);
+                *iterations += 1;
+                if ft <= f - 1e-4 * dec {
+                    for i in 0..6 {
+                        self.mode[i] = classify(p.set(i), [yt[2 * i], yt[2 * i + 1]]);
+                    }
+                    if flagged {
+                        self.clear_release_flags();
+                    }
+                    *early_tried = false;
+                    return self.lean_remodel(&yt, ft, wt, false);
+                }
+                *iterations -= 1;
+            }
+            // Armijo backtracking from the largest step (`retract`).
+            let mut alpha = alpha_max;
+            let mut accepted = None;
+            for _ in 0..30 {
+                let yt = lean_retract(&y, &dy, &arc, &r, alpha);
+                let (ft, wt) = Self::objective::<6>(p, &yt, w);
+                if ft <= f - 1e-4 * alpha * dec {
+                    accepted = Some((yt, ft, wt));
+                    break;
+                }
+                alpha *= 0.5;
+            }
+            let Some((yt, ft, wt)) = accepted else {
+                return self.lean_handover(&y, f, wr, after_step);
+            };
+            // The general loop's counters after this step (all clear before it): a step that
+            // sets one hands the point over with them.
+            let counters = Counters {
+                stalled: f - ft <= 16.0 * f64::EPSILON * f.abs(),
+                slow: u32::from(f - ft < SLOW_DECREASE * f.abs() && ratio > SLOW_REDUCED),
+                last_crawled: f - ft < CRAWL_DEC * f.abs()
+                    && ratio > CRAWL_RATIO
+                    && ratio > 0.8 * *prev_ratio,
+            };
+            *prev_ratio = ratio;
+            *iterations += 1;
+            #[cfg(test)]
+            {
+                self.lean_steps += 1;
+            }
+            (y, f, wr) = (yt, ft, wt);
+            after_step = true;
+            if flagged {
+                self.clear_release_flags();
+                flagged = false;
+            }
+            *early_tried = false;
+            let plain = counters == Counters::default();
+            if alpha == alpha_max
+                && let Some(i) = block
+            {
+                // The blocking group settles on its arc (`settle`).
+                self.y[..12].copy_from_slice(&y);
+                (f, wr) = self.settle::<6>(p, w, i, PMode::Arc);
+                // (`self.y` holds the settled point now.)
+                return if plain {
+                    LeanExit::Remodel { f, wr, after_step }
+                } else {
+                    LeanExit::Handover {
+                        f,
+                        wr,
+                        after_step,
+                        counters,
+                    }
+                };
+            }
+            if !plain {
+                self.y[..12].copy_from_slice(&y);
+                return LeanExit::Handover {
+                    f,
+                    wr,
+                    after_step,
+                    counters,
+                };
+            }
+        }
+    }
+
+    /// The lean loop's release (`release`, or `release_steepest_arc` when `early`) with its
+    /// multipliers and gradients written where those read them; true when a mode changed.
+    fn lean_release(
+        &mut self,
+        p: &ReferenceProblem,
+        mu: &[f64; 6],
+        g: &[[f64; 2]; 6],
+        early: bool,
+    ) -> bool {
+        self.mu[..6].copy_from_slice(mu);
+        self.grad[..6].copy_from_slice(g);
+        if early {
+            self.release_steepest_arc::<6>(p)
+        } else {
+            self.release::<6>(p)
+        }
+    }
+
+    /// Clears the anti-cycling flags, as an accepted step does in the general loop.
+    fn clear_release_flags(&mut self) {
+        self.released.fill(false);
+        self.early.fill(false);
+        self.pinned.fill(false);
+    }
+
+    /// The lean loop's exit at its cap, leaving the point's gradients and multipliers where
+    /// the general loop leaves them (the dual fallback starts from the multipliers).
+    fn lean_capped(&mut self, y: &[f64; 12], mu: &[f64; 6], g: &[[f64; 2]; 6]) -> LeanExit {
+        self.y[..12].copy_from_slice(y);
+        self.mu[..6].copy_from_slice(mu);
+        self.grad[..6].copy_from_slice(g);
+        LeanExit::Capped
+    }
+
+    /// The lean loop's re-entry at new modes (set in `self.mode`) from the point `y`.
+    fn lean_remodel(&mut self, y: &[f64; 12], f: f64, wr: Vec6, after_step: bool) -> LeanExit {
+        self.y[..12].copy_from_slice(y);
+        LeanExit::Remodel { f, wr, after_step }
+    }
+
+    /// The lean loop's exit to the general loop from the point `y`.
+    fn lean_handover(&mut self, y: &[f64; 12], f: f64, wr: Vec6, after_step: bool) -> LeanExit {
+        self.y[..12].copy_from_slice(y);
+        LeanExit::Handover {
+            f,
+            wr,
+            after_step,
+            counters: Counters::default(),
+        }
     }
 
     /// The forward search after two crawling steps: from the full step in `y_try` (its `F` and

@@ -1364,6 +1364,110 @@ mod tests {
         all
     }
 
+    /// The primal method's lean loop (six groups whose sets are discs or wedges, each free or
+    /// on its arc; `Primal::lean`) takes the general loop's steps to the bit: two allocators
+    /// of the paper's vehicle, one with the lean loop off, given the same random wrenches
+    /// (hover to far outside the attainable set, warm-started from each other's identical
+    /// previous outputs), without and with the rate limit, return the same statuses,
+    /// iteration counts, certificates, forces, tilts and rotor speeds, bit for bit; and the
+    /// lean loop did take most of the primal steps (it is not idle).
+    #[test]
+    fn the_lean_loop_takes_the_general_loops_steps() {
+        let v = Vehicle::bodie2019();
+        let mut sym = uniform(0x1ea9_u64);
+        // Without the rate limit the sets are discs; with the control period's a saturated
+        // group sits mostly at a corner of its narrow wedge (the lean loop seldom applies);
+        // a 0.2 s step widens the wedges enough for it to take some steps with edges near.
+        for dt in [0.0, v.control_period_s(), 0.2] {
+            let settings = AllocatorSettings {
+                dt_s: dt,
+                ..AllocatorSettings::default()
+            };
+            let mut lean = Realtime::new(&v, &settings).unwrap();
+            let mut general = Realtime::new(&v, &settings).unwrap();
+            general.primal.lean_on = false;
+            let (mut a, mut b) = (lean.new_output(), general.new_output());
+            let mut steps = 0u64;
+            for k in 0..6000 {
+                let w = wrench(&v, [10.0, 40.0, 150.0][k % 3], &mut sym);
+                let ia = lean.allocate(&w, &mut a);
+                let ib = general.allocate(&w, &mut b);
+                assert_eq!(
+                    (ia.status, ia.iterations, ia.certificate),
+                    (ib.status, ib.iterations, ib.certificate),
+                    "dt {dt} call {k}"
+                );
+                steps += u64::from(ia.iterations);
+                let bits = |o: &AllocationOutput| {
+                    [&o.group_forces_n, &o.tilt_angles_rad, &o.rotor_speeds_rad_s]
+                        .map(|x| x.iter().map(|v| v.to_bits()).collect::<Vec<_>>())
+                };
+                assert_eq!(bits(&a), bits(&b), "dt {dt} call {k}");
+            }
+            assert_eq!(general.primal.lean_steps, 0);
+            // Without the rate limit most steps are the lean loop's (not all: the wrench dual
+            // and the fallbacks take theirs, and the general loop those after a release).
+            let took = lean.primal.lean_steps;
+            if dt == 0.0 {
+                assert!(2 * took > steps, "dt {dt}: {took} of {steps} steps");
+            } else if dt == 0.2 {
+                assert!(took > 0, "dt {dt}: {took} of {steps} steps");
+            }
+        }
+    }
+
+    /// The lean loop leaves a run's state as the general loop does, at every exit: from the
+    /// sweeps' point of random wrenches (hover to far outside the attainable set, without and
+    /// with a wide rate limit), primal runs capped at 1, 2, 3, 5 and 40 steps, with the lean
+    /// loop on and off, end with the same outcome and steps and the same point, modes,
+    /// multipliers and gradients bit for bit (the fallbacks start from the multipliers: a
+    /// capped lean run once left stale ones, which 2,000,000 calls exposed and this catches).
+    #[test]
+    fn a_lean_run_ends_in_the_general_runs_state() {
+        let v = Vehicle::bodie2019();
+        let mut sym = uniform(0x5ca1e_u64);
+        for dt in [0.0, 0.2] {
+            let settings = AllocatorSettings {
+                dt_s: dt,
+                ..AllocatorSettings::default()
+            };
+            let mut rt = Realtime::new(&v, &settings).unwrap();
+            let out = rt.new_output();
+            let mut capped = 0;
+            for k in 0..1500 {
+                let w = wrench(&v, [10.0, 40.0, 150.0, 1000.0][k % 4], &mut sym);
+                if !rt.problem.begin(&w, &out, &mut rt.y).unwrap() {
+                    continue;
+                }
+                rt.primal.y.copy_from_slice(&rt.y);
+                rt.problem.project_all(&mut rt.primal.y);
+                rt.primal.sweep(&rt.problem, &w, START_SWEEPS);
+                for cap in [1, 2, 3, 5, 40] {
+                    let mut runs = [rt.primal.clone(), rt.primal.clone()];
+                    runs[1].lean_on = false;
+                    let blocks = Blocks {
+                        g_blocks: &rt.g_blocks,
+                        gram: &rt.gram,
+                    };
+                    let [a, b] = runs
+                        .each_mut()
+                        .map(|r| r.solve(&rt.problem, &w, rt.limits(cap), blocks));
+                    assert_eq!(a, b, "dt {dt} call {k} cap {cap}");
+                    capped += usize::from(a.0 == PrimalOutcome::Capped);
+                    let bits = |x: &[f64]| x.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+                    let [ra, rb] = &runs;
+                    assert_eq!(bits(&ra.y), bits(&rb.y), "dt {dt} call {k} cap {cap}");
+                    assert_eq!(ra.mode, rb.mode, "dt {dt} call {k} cap {cap}");
+                    assert_eq!(bits(&ra.mu), bits(&rb.mu), "dt {dt} call {k} cap {cap}");
+                    let (ga, gb) = (ra.grad.as_flattened(), rb.grad.as_flattened());
+                    assert_eq!(bits(ga), bits(gb), "dt {dt} call {k} cap {cap}");
+                }
+            }
+            // The small caps bind (the exit under test).
+            assert!(capped > 500, "dt {dt}: {capped} capped runs");
+        }
+    }
+
     /// The work budget bounds every call: with a budget of 150 units on random wrenches far
     /// outside the attainable set (five geometries, with and without the rate limit), no call
     /// takes more steps than 150 units afford at the lightest step weight (10), every output
