@@ -88,7 +88,8 @@
 //! limit), the loop runs as a lean copy (`Primal::lean` in `primal.rs`: every array on the
 //! stack at a compiled variable count, six plus the free groups, without the general loop's
 //! per-group buffers and bookkeeping) with the same arithmetic in the same order, so the same
-//! path to the bit (tested against the general loop, and over 24,000,000 random calls);
+//! path to the bit (tested against the general loop; `budget_misses`' 24,000,000 random
+//! calls take the same steps);
 //! where the general loop's rarer machinery is needed (a KKT-tight point the certificate
 //! does not prove, a wedge's edge within the step, a slow or crawling step, a failed line
 //! search) it hands its point over, and the general loop goes on as if it had taken those

@@ -482,6 +482,32 @@ fn block_move(set: &GroupSet, b: &Block2, y: [f64; 2], v: [f64; 2]) -> ([f64; 2]
     (d, change)
 }
 
+/// The step `a >= 0` at which a free group's `y + a dy` reaches its circle `|.| = r` (0 when
+/// on or, by rounding, beyond it and moving out); `None` for no step. Both primal loops block
+/// with it (the same bits).
+#[inline]
+fn circle_crossing(y: [f64; 2], dy: [f64; 2], r: f64) -> Option<f64> {
+    let qa = dot(dy, dy);
+    if !(qa > 0.0) {
+        return None;
+    }
+    let qb = dot(y, dy);
+    let qc = dot(y, y) - r * r;
+    let disc = (qb * qb - qa * qc).max(0.0);
+    Some(if qc >= 0.0 && qb >= 0.0 {
+        0.0
+    } else {
+        ((-qb + sqrt(disc)) / qa).max(0.0)
+    })
+}
+
+/// An arc's multiplier `mu = -(y . g) / r^2` from the point and its gradient (0 for a zero
+/// radius). Both primal loops read it (the same bits).
+#[inline]
+fn arc_multiplier(y: [f64; 2], g: [f64; 2], r: f64) -> f64 {
+    if r > 0.0 { -dot(y, g) / (r * r) } else { 0.0 }
+}
+
 /// The lean loop's trial point: `y + alpha dy`, arcs retracted onto their circles (as
 /// [`Primal::retract`]).
 #[inline(always)]
@@ -736,7 +762,7 @@ impl Primal {
             }
             let r = sets[i].r;
             mu[i] = match mode[i] {
-                PMode::Arc | PMode::Corner { .. } if r > 0.0 => -dot(yi, g) / (r * r),
+                PMode::Arc | PMode::Corner { .. } => arc_multiplier(yi, g, r),
                 _ => 0.0,
             };
         }
@@ -1152,18 +1178,7 @@ impl Primal {
                 };
                 match self.mode[i] {
                     PMode::Free => {
-                        // Disc: |y + a dy| = r.
-                        let qa = dot(dy, dy);
-                        if qa > 0.0 {
-                            let qb = dot(y, dy);
-                            let qc = dot(y, y) - set.r * set.r;
-                            let disc = (qb * qb - qa * qc).max(0.0);
-                            // On or (by rounding) beyond the circle and moving out: 0.
-                            let a = if qc >= 0.0 && qb >= 0.0 {
-                                0.0
-                            } else {
-                                ((-qb + sqrt(disc)) / qa).max(0.0)
-                            };
+                        if let Some(a) = circle_crossing(y, dy, set.r) {
                             consider(a, PMode::Arc, &mut alpha_max);
                         }
                         for hi in [true, false] {
@@ -1403,7 +1418,7 @@ impl Primal {
             // solver's modes), and the arc multiplier they imply.
             let mode = classify(set, y);
             let mu = match mode {
-                PMode::Arc | PMode::Corner { .. } if r > 0.0 => (-dot(y, g) / (r * r)).max(0.0),
+                PMode::Arc | PMode::Corner { .. } => arc_multiplier(y, g, r).max(0.0),
                 _ => 0.0,
             };
             self.cert_mu[i] = mu;
@@ -1750,8 +1765,8 @@ impl Primal {
                         scale = x.abs();
                     }
                 }
-                if arc[i] && r[i] > 0.0 {
-                    mu[i] = -dot(yi, g[i]) / (r[i] * r[i]);
+                if arc[i] {
+                    mu[i] = arc_multiplier(yi, g[i], r[i]);
                 }
             }
             // Directions and the reduced gradient.
@@ -1869,21 +1884,11 @@ impl Primal {
                 if arc[i] {
                     continue;
                 }
-                let (yi, d) = ([y[2 * i], y[2 * i + 1]], dy[i]);
-                let qa = dot(d, d);
-                if qa > 0.0 {
-                    let qb = dot(yi, d);
-                    let qc = dot(yi, yi) - r[i] * r[i];
-                    let disc = (qb * qb - qa * qc).max(0.0);
-                    let a = if qc >= 0.0 && qb >= 0.0 {
-                        0.0
-                    } else {
-                        ((-qb + sqrt(disc)) / qa).max(0.0)
-                    };
-                    if a < alpha_max {
-                        alpha_max = a;
-                        block = Some(i);
-                    }
+                if let Some(a) = circle_crossing([y[2 * i], y[2 * i + 1]], dy[i], r[i])
+                    && a < alpha_max
+                {
+                    alpha_max = a;
+                    block = Some(i);
                 }
             }
             if block.is_some() {
