@@ -91,8 +91,9 @@ pub(crate) struct Blocks<'a> {
 }
 
 /// How the lean loop ([`Primal::lean`]) ends: the point certified, the cap reached, handed
-/// over to the general loop, or its modes changed (the loop goes on at the new variable count). With the
-/// point's `F`, residual `W (A y - w)`, and whether an accepted Newton step reached it.
+/// over to the general loop, or its modes changed (the loop goes on at the new variable
+/// count). With the point's `F`, residual `W (A y - w)`, and whether an accepted Newton step
+/// reached it.
 #[derive(Debug, Clone, Copy)]
 enum LeanExit {
     Certified,
@@ -413,8 +414,9 @@ pub(crate) struct Primal {
     /// run starting at that very point reuse them (taken once). Other group counts keep none
     /// and evaluate as before.
     known: Option<([f64; 12], f64, Vec6)>,
-    /// The lean loop ([`Self::lean`]) runs where it applies (off only in a test that compares
-    /// the two loops).
+    /// The lean loop ([`Self::lean`]) off, in the tests that compare the two loops (a test
+    /// knob: builds outside the tests always run it where it applies).
+    #[cfg(test)]
     pub(crate) lean_on: bool,
     /// Steps the lean loop took (a test's evidence that it ran).
     #[cfg(test)]
@@ -564,6 +566,7 @@ impl Primal {
             group_block: vec![(f64::INFINITY, PMode::Free); n],
             soc_step: vec![0.0; k],
             soc_y: vec![0.0; 2 * n],
+            #[cfg(test)]
             lean_on: true,
             #[cfg(test)]
             lean_steps: 0,
@@ -951,7 +954,7 @@ impl Primal {
         // The lean loop first while its conditions hold (six groups on discs, free or on
         // their arcs); a change of modes it makes itself re-enters it at the new count.
         while NG == 6
-            && self.lean_on
+            && self.lean_enabled()
             && let Some(k) = self.lean_size(p)
         {
             let run = LeanRun {
@@ -1673,6 +1676,15 @@ impl Primal {
         Some(false)
     }
 
+    /// Whether the lean loop may run (always, outside the tests that compare the loops).
+    #[inline]
+    fn lean_enabled(&self) -> bool {
+        #[cfg(test)]
+        return self.lean_on;
+        #[cfg(not(test))]
+        true
+    }
+
     /// The lean loop's variable count (six plus the free groups) when it applies: six
     /// groups, every set a disc, every group free or on its arc.
     fn lean_size(&self, p: &ReferenceProblem) -> Option<usize> {
@@ -1741,6 +1753,8 @@ impl Primal {
                 o += 1;
             }
         }
+        // (`lean_size` counted the same modes, so `o == N`; a mismatch hands over rather than
+        // index variables wrongly.)
         if o != N {
             return LeanExit::Handover {
                 f,

@@ -11,11 +11,12 @@
 //! sequences are built, whose instructions to subtract). It prints the calls' time
 //! percentiles (noisy: use the bench for timing) and their total iterations (deterministic:
 //! a change in the solver's path shows), how many calls end with 0, 1, 2, ... groups below
-//! their thrust limit (off their discs' arcs) and how many take 0, 1, 2, ... iterations. A second argument, a phase's name (`start`,
-//! `wrench_dual`, `primal`, `dual_active_set`, `interior_point`; `-` for whole calls), runs
-//! that phase alone instead (`Realtime::run_phase`), to profile it. A third, a vehicle TOML
-//! file (e.g. `allocation/tests/vehicles/octo_tilt_rotor.toml`), replays the bench's saturated
-//! sequence for that vehicle instead of the paper's.
+//! their thrust limit (off their discs' arcs) and how many take 0, 1, 2, ... iterations. A
+//! second argument, a phase's name (`start`, `wrench_dual`, `primal`, `dual_active_set`,
+//! `interior_point`; `-` for whole calls), runs that phase alone instead
+//! (`Realtime::run_phase`), to profile it. A third, a vehicle TOML file (e.g.
+//! `allocation/tests/vehicles/octo_tilt_rotor.toml`), replays the bench's saturated sequence
+//! for that vehicle instead of the paper's.
 
 // A command-line program: its report goes to stdout.
 #![allow(clippy::print_stdout)]
