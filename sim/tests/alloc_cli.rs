@@ -6,6 +6,10 @@ use std::io::Write;
 use std::process::{Command, Stdio};
 
 fn omav(args: &[&str], stdin: &str) -> (String, bool) {
+    omav_bytes(args, stdin.as_bytes())
+}
+
+fn omav_bytes(args: &[&str], stdin: &[u8]) -> (String, bool) {
     let mut child = Command::new(env!("CARGO_BIN_EXE_omav"))
         .args(args)
         .stdin(Stdio::piped())
@@ -17,7 +21,7 @@ fn omav(args: &[&str], stdin: &str) -> (String, bool) {
         .stdin
         .take()
         .expect("stdin")
-        .write_all(stdin.as_bytes())
+        .write_all(stdin)
         .expect("write stdin");
     let out = child.wait_with_output().expect("omav ends");
     (
@@ -76,6 +80,36 @@ fn alloc_answers_every_line_in_order() {
         assert_eq!(lines[0]["saturated"], false);
         // 500 N up is beyond 120 N of thrust.
         assert_eq!(lines[4]["saturated"], true);
+    }
+}
+
+/// A line that is not UTF-8 is a bad line like the others (it once ended the run, the lines
+/// after it unanswered); blank lines get no answer; errors name the input line.
+#[test]
+fn alloc_answers_a_line_that_is_not_utf8_and_goes_on() {
+    let hover = b"{\"force\":[0,0,46.6],\"torque\":[0,0,0]}\n";
+    let mut input = Vec::new();
+    input.extend_from_slice(hover);
+    input.extend_from_slice(b"{\"force\":[0,0,\xff\xfe],\"torque\":[0,0,0]}\n");
+    input.extend_from_slice(b"\n  \n");
+    input.extend_from_slice(b"{\"force\":[1,2],\"torque\":[0,0,0]}\r\n");
+    input.extend_from_slice(hover);
+    let (out, ok) = omav_bytes(&["alloc", "--dt", "0"], &input);
+    assert!(ok, "{out}");
+    let lines: Vec<serde_json::Value> = out
+        .lines()
+        .map(|l| serde_json::from_str(l).expect("each answer is JSON"))
+        .collect();
+    assert_eq!(lines.len(), 4, "{out}");
+    assert_eq!(lines[1]["error"], "input line 2: not valid UTF-8", "{out}");
+    let short = lines[2]["error"].as_str().expect("an error");
+    assert!(
+        short.starts_with("input line 5, column 14: bad wrench line: invalid length 2"),
+        "{short}"
+    );
+    for i in [0, 3] {
+        let fz = lines[i]["achieved_force"][2].as_f64().expect("an answer");
+        assert!((fz - 46.6).abs() < 1e-3, "line {i}: {fz}");
     }
 }
 

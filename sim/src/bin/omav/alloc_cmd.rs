@@ -51,13 +51,23 @@ pub fn run(args: &AllocArgs) -> Result<ExitCode> {
     let stdin = std::io::stdin();
     let stdout = std::io::stdout();
     let mut sink = stdout.lock();
-    for line in stdin.lock().lines() {
-        let line = line.context("cannot read stdin")?;
+    // Lines as bytes: a line that is not UTF-8 is a bad line like any other, not the end of
+    // the input.
+    for (index, bytes) in stdin.lock().split(b'\n').enumerate() {
+        let bytes = bytes.context("cannot read stdin")?;
+        let number = index + 1;
+        let Ok(line) = std::str::from_utf8(&bytes) else {
+            let error = format!("input line {number}: not valid UTF-8");
+            writeln!(sink, "{}", serde_json::json!({ "error": error }))
+                .context("cannot write stdout")?;
+            sink.flush().context("cannot write stdout")?;
+            continue;
+        };
         if line.trim().is_empty() {
             continue;
         }
-        let reply = match serde_json::from_str::<WrenchLine>(&line) {
-            Err(e) => serde_json::json!({ "error": format!("bad wrench line: {e}") }),
+        let reply = match serde_json::from_str::<WrenchLine>(line) {
+            Err(e) => serde_json::json!({ "error": parse_error(number, &e) }),
             Ok(req) => {
                 let w = [
                     req.force[0],
@@ -69,7 +79,8 @@ pub fn run(args: &AllocArgs) -> Result<ExitCode> {
                 ];
                 let info = alloc.allocate(&w, &mut out);
                 if info.status == Status::InvalidInput {
-                    serde_json::json!({ "error": "wrench is not finite" })
+                    let error = format!("input line {number}: the wrench is not finite");
+                    serde_json::json!({ "error": error })
                 } else {
                     let a = info.achieved_wrench;
                     serde_json::json!({
@@ -86,4 +97,16 @@ pub fn run(args: &AllocArgs) -> Result<ExitCode> {
         sink.flush().context("cannot write stdout")?;
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// A parse error naming the input line and the column in it (serde's own position counts
+/// lines within the one line it was given, so it always says line 1).
+fn parse_error(number: usize, e: &serde_json::Error) -> String {
+    let message = e.to_string();
+    let position = format!(" at line {} column {}", e.line(), e.column());
+    let what = message.strip_suffix(&position).unwrap_or(&message);
+    format!(
+        "input line {number}, column {}: bad wrench line: {what}",
+        e.column()
+    )
 }
