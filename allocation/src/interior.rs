@@ -396,13 +396,27 @@ impl Interior {
         limits: Limits,
         blocks: Blocks<'_>,
     ) -> (bool, u32) {
-        // Six groups at a compiled count: fixed loop bounds, no bounds checks in the
-        // per-group loops (as the primal method's).
-        if p.group_count() == 6 {
-            self.solve_n::<6>(p, w, limits, blocks)
-        } else {
-            self.solve_n::<0>(p, w, limits, blocks)
+        // Four, six and eight groups at a compiled count: fixed loop bounds, no bounds
+        // checks in the per-group loops (as the primal method's).
+        match p.group_count() {
+            4 => self.solve_n::<4>(p, w, limits, blocks),
+            6 => self.solve_n::<6>(p, w, limits, blocks),
+            8 => self.solve_n::<8>(p, w, limits, blocks),
+            _ => self.solve_n::<0>(p, w, limits, blocks),
         }
+    }
+
+    /// [`Self::solve`] at the run-time group count whatever the vehicle's (for the test that
+    /// compares it with the compiled counts).
+    #[cfg(test)]
+    pub(crate) fn solve_run_time_count(
+        &mut self,
+        p: &ReferenceProblem,
+        w: &Vec6,
+        limits: Limits,
+        blocks: Blocks<'_>,
+    ) -> (bool, u32) {
+        self.solve_n::<0>(p, w, limits, blocks)
     }
 
     fn solve_n<const NG: usize>(

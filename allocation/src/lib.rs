@@ -81,9 +81,10 @@
 //! current and updated after every move (`M_i^-1 H_ij`, precomputed), so a step waits on
 //! one multiply-add of the previous one. The system (M1) is formed from
 //! the precomputed `H = A^T W A + lambda I` (`J` is the identity on a free group and one
-//! unit vector on an arc or a line): as `J^T (H J)` from `H`'s rows for six groups (run at
-//! a compiled group count), group pair by group pair from its 2 x 2 blocks otherwise; it is
-//! factored at a compiled size per variable count. For six groups whose sets are discs or
+//! unit vector on an arc or a line): as `J^T (H J)` from `H`'s rows for six groups, group
+//! pair by group pair from its 2 x 2 blocks otherwise; it is factored at a compiled size per
+//! variable count. The loop runs at a compiled group count (fixed loop bounds) for four, six
+//! and eight groups, at the run-time count for others. For six groups whose sets are discs or
 //! wedges, while every group is free or on its arc (most saturated calls without the rate
 //! limit), the loop runs as a lean copy (`Primal::lean` in `primal.rs`: every array on the
 //! stack at a compiled variable count, six plus the free groups, without the general loop's

@@ -901,12 +901,30 @@ impl Primal {
     ) -> (PrimalOutcome, u32) {
         // Six groups (the paper's vehicle and other hexarotors) at a compiled count: fixed
         // loop bounds, no bounds checks in the per-group loops (measured with the assembly
-        // below: 11% fewer instructions on the bench's saturated wrenches).
-        if p.group_count() == 6 {
-            self.solve_n::<6>(p, w, limits, blocks)
-        } else {
-            self.solve_n::<0>(p, w, limits, blocks)
+        // below: 11% fewer instructions on the bench's saturated wrenches). Four and eight
+        // groups too, with the interior point's and the objective's counts (session 17,
+        // callgrind on `saturated_calls 5000` for those vehicles, less the 45.5M of setup:
+        // the quadrotor's 61.0M -> 55.8M instructions, the eight-group vehicle's 174.8M ->
+        // 164.0M, the same steps).
+        match p.group_count() {
+            4 => self.solve_n::<4>(p, w, limits, blocks),
+            6 => self.solve_n::<6>(p, w, limits, blocks),
+            8 => self.solve_n::<8>(p, w, limits, blocks),
+            _ => self.solve_n::<0>(p, w, limits, blocks),
         }
+    }
+
+    /// [`Self::solve`] at the run-time group count whatever the vehicle's (for the test that
+    /// compares it with the compiled counts).
+    #[cfg(test)]
+    pub(crate) fn solve_run_time_count(
+        &mut self,
+        p: &ReferenceProblem,
+        w: &Vec6,
+        limits: Limits,
+        blocks: Blocks<'_>,
+    ) -> (PrimalOutcome, u32) {
+        self.solve_n::<0>(p, w, limits, blocks)
     }
 
     fn solve_n<const NG: usize>(
@@ -1516,10 +1534,11 @@ impl Primal {
         g_blocks: &[Mat6],
         enough: f64,
     ) -> f64 {
-        if p.group_count() == 6 {
-            self.gap_bound_n::<6>(p, g_blocks, enough)
-        } else {
-            self.gap_bound_n::<0>(p, g_blocks, enough)
+        match p.group_count() {
+            4 => self.gap_bound_n::<4>(p, g_blocks, enough),
+            6 => self.gap_bound_n::<6>(p, g_blocks, enough),
+            8 => self.gap_bound_n::<8>(p, g_blocks, enough),
+            _ => self.gap_bound_n::<0>(p, g_blocks, enough),
         }
     }
 

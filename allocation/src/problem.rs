@@ -1005,11 +1005,12 @@ impl ReferenceProblem {
     /// common factor).
     #[inline]
     pub(crate) fn objective_and_residual(&self, y: &[f64], w: &Vec6) -> (f64, Vec6) {
-        // Six groups at a compiled count (the same arithmetic, unrolled).
-        if self.n == 6 && y.len() == 12 {
-            self.objective_and_residual_n::<6>(y, w)
-        } else {
-            self.objective_and_residual_n::<0>(y, w)
+        // Four, six and eight groups at a compiled count (the same arithmetic, unrolled).
+        match (self.n, y.len()) {
+            (4, 8) => self.objective_and_residual_n::<4>(y, w),
+            (6, 12) => self.objective_and_residual_n::<6>(y, w),
+            (8, 16) => self.objective_and_residual_n::<8>(y, w),
+            _ => self.objective_and_residual_n::<0>(y, w),
         }
     }
 

@@ -1468,6 +1468,85 @@ mod tests {
         }
     }
 
+    /// The compiled counts of four and eight groups (fixed loop bounds) take the run-time
+    /// count's steps to the bit: on the quadrotor and the eight-group vehicle, from the
+    /// sweeps' point of random wrenches (hover to far outside the attainable set, without
+    /// and with a wide rate limit), the primal method and the interior point return the same
+    /// outcome and steps and the same point, modes and multipliers, and the objective the
+    /// same value and residual, at either count. (Six groups' compiled primal method has
+    /// its own Newton assembly and lean loop, whose tests are above.)
+    #[test]
+    fn the_compiled_group_counts_take_the_run_time_counts_steps() {
+        let bits = |x: &[f64]| x.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+        let mut tried = 0;
+        for (name, v) in vehicles() {
+            if ![4, 8].contains(&v.arms.len()) {
+                continue;
+            }
+            tried += 1;
+            let mut sym = uniform(0xc0de_u64);
+            for dt in [0.0, 0.2] {
+                let settings = AllocatorSettings {
+                    dt_s: dt,
+                    ..AllocatorSettings::default()
+                };
+                let mut rt = Realtime::new(&v, &settings).unwrap();
+                let out = rt.new_output();
+                let mut steps = [0u32; 2];
+                for k in 0..400 {
+                    let at = format!("{name} dt {dt} call {k}");
+                    let w = wrench(&v, [10.0, 40.0, 150.0, 1000.0][k % 4], &mut sym);
+                    if !rt.problem.begin(&w, &out, &mut rt.y).unwrap() {
+                        continue;
+                    }
+                    rt.primal.y.copy_from_slice(&rt.y);
+                    rt.problem.project_all(&mut rt.primal.y);
+                    rt.primal.sweep(&rt.problem, &w, START_SWEEPS);
+                    let p = &rt.problem;
+                    let (f, wr) = p.objective_and_residual(&rt.primal.y, &w);
+                    let (f0, wr0) = p.objective_and_residual_n::<0>(&rt.primal.y, &w);
+                    assert_eq!((f.to_bits(), bits(&wr)), (f0.to_bits(), bits(&wr0)), "{at}");
+                    let blocks = Blocks {
+                        g_blocks: &rt.g_blocks,
+                        gram: &rt.gram,
+                    };
+                    let limits = rt.limits(rt.primal_iterations);
+                    let mut runs = [rt.primal.clone(), rt.primal.clone()];
+                    let a = runs[0].solve(p, &w, limits, blocks);
+                    let b = runs[1].solve_run_time_count(p, &w, limits, blocks);
+                    assert_eq!(a, b, "{at}");
+                    steps[0] += a.1;
+                    let [ra, rb] = &runs;
+                    assert_eq!(bits(&ra.y), bits(&rb.y), "{at}");
+                    assert_eq!(ra.mode, rb.mode, "{at}");
+                    assert_eq!(bits(&ra.mu), bits(&rb.mu), "{at}");
+                    let limits = Limits {
+                        max_it: rt.interior_iterations,
+                        tol_abs: rt.tol_abs,
+                        tol_rel: rt.interior_tolerance,
+                    };
+                    let mut runs = [rt.interior.clone(), rt.interior.clone()];
+                    let [a, b] = runs.each_mut().map(|r| {
+                        r.start(p, &w, &rt.primal.y);
+                        r
+                    });
+                    let ia = a.solve(p, &w, limits, blocks);
+                    let ib = b.solve_run_time_count(p, &w, limits, blocks);
+                    assert_eq!(ia, ib, "{at}");
+                    steps[1] += ia.1;
+                    assert_eq!(bits(&a.y), bits(&b.y), "{at}");
+                    assert_eq!(bits(a.z.as_flattened()), bits(b.z.as_flattened()), "{at}");
+                }
+                // Both methods ran (the comparison is not of idle runs).
+                assert!(
+                    steps[0] > 400 && steps[1] > 2000,
+                    "{name} dt {dt}: {steps:?}"
+                );
+            }
+        }
+        assert_eq!(tried, 2);
+    }
+
     /// The work budget bounds every call: with a budget of 150 units on random wrenches far
     /// outside the attainable set (five geometries, with and without the rate limit), no call
     /// takes more steps than 150 units afford at the lightest step weight (10), every output
