@@ -609,10 +609,25 @@ impl Primal {
     /// calls, `saturated_calls 20000 - allocation/tests/vehicles/<name>.toml`: p50 ratio 0.965
     /// on the eight-group vehicle, 0.959 on the quadrotor).
     pub(crate) fn sweep(&mut self, p: &ReferenceProblem, w: &Vec6, sweeps: u32) {
-        if p.group_count() == 6 && self.y.len() == 12 {
-            return self.sweep6(p, w, sweeps);
+        match p.group_count() {
+            6 if self.y.len() == 12 => self.sweep6(p, w, sweeps),
+            4 => self.sweep_n::<4>(p, w, sweeps),
+            8 => self.sweep_n::<8>(p, w, sweeps),
+            _ => self.sweep_n::<0>(p, w, sweeps),
         }
-        let n = p.group_count();
+    }
+
+    /// [`Self::sweep`] at the run-time group count (for the test that compares it with the
+    /// compiled counts).
+    #[cfg(test)]
+    pub(crate) fn sweep_run_time_count(&mut self, p: &ReferenceProblem, w: &Vec6, sweeps: u32) {
+        self.sweep_n::<0>(p, w, sweeps);
+    }
+
+    /// [`Self::sweep`] for other group counts than six, at a compiled count `NG` (fixed loop
+    /// bounds; 0: the run-time count).
+    fn sweep_n<const NG: usize>(&mut self, p: &ReferenceProblem, w: &Vec6, sweeps: u32) {
+        let n = groups::<NG>(p);
         let m = 2 * n;
         if self.rz_n.len() != m * m || self.v_sweep.len() != m || self.y.len() != m {
             return;
@@ -902,10 +917,10 @@ impl Primal {
         // Six groups (the paper's vehicle and other hexarotors) at a compiled count: fixed
         // loop bounds, no bounds checks in the per-group loops (measured with the assembly
         // below: 11% fewer instructions on the bench's saturated wrenches). Four and eight
-        // groups too, with the interior point's and the objective's counts (session 17,
-        // callgrind on `saturated_calls 5000` for those vehicles, less the 45.5M of setup:
-        // the quadrotor's 61.0M -> 55.8M instructions, the eight-group vehicle's 174.8M ->
-        // 164.0M, the same steps).
+        // groups too, with the sweeps', the interior point's and the objective's counts
+        // (session 17, callgrind on `saturated_calls 5000` for those vehicles, less the
+        // setup: the quadrotor's 61.0M -> 51.5M instructions, the eight-group vehicle's
+        // 174.5M -> 157.3M, the same steps).
         match p.group_count() {
             4 => self.solve_n::<4>(p, w, limits, blocks),
             6 => self.solve_n::<6>(p, w, limits, blocks),

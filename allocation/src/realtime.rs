@@ -1469,11 +1469,11 @@ mod tests {
     }
 
     /// The compiled counts of four and eight groups (fixed loop bounds) take the run-time
-    /// count's steps to the bit: on the quadrotor and the eight-group vehicle, from the
-    /// sweeps' point of random wrenches (hover to far outside the attainable set, without
-    /// and with a wide rate limit), the primal method and the interior point return the same
-    /// outcome and steps and the same point, modes and multipliers, and the objective the
-    /// same value and residual, at either count. (Six groups' compiled primal method has
+    /// count's steps to the bit: on the quadrotor and the eight-group vehicle, on random
+    /// wrenches (hover to far outside the attainable set, without and with a wide rate
+    /// limit), the sweeps end at the same point and, from there, the primal method and the
+    /// interior point return the same outcome and steps and the same point, modes and
+    /// multipliers, and the objective the same value and residual, at either count. (Six groups' compiled primal method has
     /// its own Newton assembly and lean loop, whose tests are above.)
     #[test]
     fn the_compiled_group_counts_take_the_run_time_counts_steps() {
@@ -1501,7 +1501,10 @@ mod tests {
                     }
                     rt.primal.y.copy_from_slice(&rt.y);
                     rt.problem.project_all(&mut rt.primal.y);
+                    let mut run_time = rt.primal.clone();
+                    run_time.sweep_run_time_count(&rt.problem, &w, START_SWEEPS);
                     rt.primal.sweep(&rt.problem, &w, START_SWEEPS);
+                    assert_eq!(bits(&rt.primal.y), bits(&run_time.y), "{at}");
                     let p = &rt.problem;
                     let (f, wr) = p.objective_and_residual(&rt.primal.y, &w);
                     let (f0, wr0) = p.objective_and_residual_n::<0>(&rt.primal.y, &w);
