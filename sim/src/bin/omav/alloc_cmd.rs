@@ -56,18 +56,15 @@ pub fn run(args: &AllocArgs) -> Result<ExitCode> {
     for (index, bytes) in stdin.lock().split(b'\n').enumerate() {
         let bytes = bytes.context("cannot read stdin")?;
         let number = index + 1;
-        let Ok(line) = std::str::from_utf8(&bytes) else {
-            let error = format!("input line {number}: not valid UTF-8");
-            writeln!(sink, "{}", serde_json::json!({ "error": error }))
-                .context("cannot write stdout")?;
-            sink.flush().context("cannot write stdout")?;
-            continue;
+        let parsed = match std::str::from_utf8(&bytes) {
+            Ok(line) if line.trim().is_empty() => continue,
+            Ok(line) => {
+                serde_json::from_str::<WrenchLine>(line).map_err(|e| parse_error(number, &e))
+            }
+            Err(_) => Err(format!("input line {number}: not valid UTF-8")),
         };
-        if line.trim().is_empty() {
-            continue;
-        }
-        let reply = match serde_json::from_str::<WrenchLine>(line) {
-            Err(e) => serde_json::json!({ "error": parse_error(number, &e) }),
+        let reply = match parsed {
+            Err(error) => serde_json::json!({ "error": error }),
             Ok(req) => {
                 let w = [
                     req.force[0],
