@@ -406,20 +406,9 @@ impl Interior {
         }
     }
 
-    /// [`Self::solve`] at the run-time group count whatever the vehicle's (for the test that
-    /// compares it with the compiled counts).
-    #[cfg(test)]
-    pub(crate) fn solve_run_time_count(
-        &mut self,
-        p: &ReferenceProblem,
-        w: &Vec6,
-        limits: Limits,
-        blocks: Blocks<'_>,
-    ) -> (bool, u32) {
-        self.solve_n::<0>(p, w, limits, blocks)
-    }
-
-    fn solve_n<const NG: usize>(
+    /// [`Self::solve`] at a compiled group count `NG` (0: the run-time count, which the tests
+    /// compare the compiled ones with).
+    pub(crate) fn solve_n<const NG: usize>(
         &mut self,
         p: &ReferenceProblem,
         w: &Vec6,

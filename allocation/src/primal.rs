@@ -617,16 +617,9 @@ impl Primal {
         }
     }
 
-    /// [`Self::sweep`] at the run-time group count (for the test that compares it with the
-    /// compiled counts).
-    #[cfg(test)]
-    pub(crate) fn sweep_run_time_count(&mut self, p: &ReferenceProblem, w: &Vec6, sweeps: u32) {
-        self.sweep_n::<0>(p, w, sweeps);
-    }
-
     /// [`Self::sweep`] for other group counts than six, at a compiled count `NG` (fixed loop
-    /// bounds; 0: the run-time count).
-    fn sweep_n<const NG: usize>(&mut self, p: &ReferenceProblem, w: &Vec6, sweeps: u32) {
+    /// bounds; 0: the run-time count, which the tests compare the compiled ones with).
+    pub(crate) fn sweep_n<const NG: usize>(&mut self, p: &ReferenceProblem, w: &Vec6, sweeps: u32) {
         let n = groups::<NG>(p);
         let m = 2 * n;
         if self.rz_n.len() != m * m || self.v_sweep.len() != m || self.y.len() != m {
@@ -929,20 +922,9 @@ impl Primal {
         }
     }
 
-    /// [`Self::solve`] at the run-time group count whatever the vehicle's (for the test that
-    /// compares it with the compiled counts).
-    #[cfg(test)]
-    pub(crate) fn solve_run_time_count(
-        &mut self,
-        p: &ReferenceProblem,
-        w: &Vec6,
-        limits: Limits,
-        blocks: Blocks<'_>,
-    ) -> (PrimalOutcome, u32) {
-        self.solve_n::<0>(p, w, limits, blocks)
-    }
-
-    fn solve_n<const NG: usize>(
+    /// [`Self::solve`] at a compiled group count `NG` (0: the run-time count, which the tests
+    /// compare the compiled ones with).
+    pub(crate) fn solve_n<const NG: usize>(
         &mut self,
         p: &ReferenceProblem,
         w: &Vec6,

@@ -1502,7 +1502,7 @@ mod tests {
                     rt.primal.y.copy_from_slice(&rt.y);
                     rt.problem.project_all(&mut rt.primal.y);
                     let mut run_time = rt.primal.clone();
-                    run_time.sweep_run_time_count(&rt.problem, &w, START_SWEEPS);
+                    run_time.sweep_n::<0>(&rt.problem, &w, START_SWEEPS);
                     rt.primal.sweep(&rt.problem, &w, START_SWEEPS);
                     assert_eq!(bits(&rt.primal.y), bits(&run_time.y), "{at}");
                     let p = &rt.problem;
@@ -1516,7 +1516,7 @@ mod tests {
                     let limits = rt.limits(rt.primal_iterations);
                     let mut runs = [rt.primal.clone(), rt.primal.clone()];
                     let a = runs[0].solve(p, &w, limits, blocks);
-                    let b = runs[1].solve_run_time_count(p, &w, limits, blocks);
+                    let b = runs[1].solve_n::<0>(p, &w, limits, blocks);
                     assert_eq!(a, b, "{at}");
                     steps[0] += a.1;
                     let [ra, rb] = &runs;
@@ -1534,7 +1534,7 @@ mod tests {
                         r
                     });
                     let ia = a.solve(p, &w, limits, blocks);
-                    let ib = b.solve_run_time_count(p, &w, limits, blocks);
+                    let ib = b.solve_n::<0>(p, &w, limits, blocks);
                     assert_eq!(ia, ib, "{at}");
                     steps[1] += ia.1;
                     assert_eq!(bits(&a.y), bits(&b.y), "{at}");

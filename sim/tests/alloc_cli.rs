@@ -30,6 +30,13 @@ fn omav_bytes(args: &[&str], stdin: &[u8]) -> (String, bool) {
     )
 }
 
+/// Each line of `omav alloc`'s output, parsed (each must be JSON).
+fn answers(out: &str) -> Vec<serde_json::Value> {
+    out.lines()
+        .map(|l| serde_json::from_str(l).expect("each answer is JSON"))
+        .collect()
+}
+
 #[test]
 fn alloc_refuses_a_bad_dt_naming_it() {
     for dt in ["-1", "-0.004", "nan", "inf"] {
@@ -60,10 +67,7 @@ fn alloc_answers_every_line_in_order() {
     for strategy in ["pinv", "clarabel", "realtime"] {
         let (out, ok) = omav(&["alloc", "--strategy", strategy], input);
         assert!(ok, "{strategy}");
-        let lines: Vec<serde_json::Value> = out
-            .lines()
-            .map(|l| serde_json::from_str(l).expect("each answer is JSON"))
-            .collect();
+        let lines = answers(&out);
         assert_eq!(lines.len(), 5, "{strategy}: {out}");
         assert!(lines[1]["error"].is_string());
         assert!(lines[2]["error"].is_string());
@@ -96,10 +100,7 @@ fn alloc_answers_a_line_that_is_not_utf8_and_goes_on() {
     input.extend_from_slice(hover);
     let (out, ok) = omav_bytes(&["alloc", "--dt", "0"], &input);
     assert!(ok, "{out}");
-    let lines: Vec<serde_json::Value> = out
-        .lines()
-        .map(|l| serde_json::from_str(l).expect("each answer is JSON"))
-        .collect();
+    let lines = answers(&out);
     assert_eq!(lines.len(), 4, "{out}");
     assert_eq!(lines[1]["error"], "input line 2: not valid UTF-8", "{out}");
     let short = lines[2]["error"].as_str().expect("an error");
@@ -119,9 +120,9 @@ fn alloc_rate_limit_follows_dt() {
     let tilts = |dt: &str| -> Vec<Vec<f64>> {
         let (out, ok) = omav(&["alloc", "--dt", dt], &input);
         assert!(ok);
-        out.lines()
-            .map(|l| {
-                let v: serde_json::Value = serde_json::from_str(l).unwrap();
+        answers(&out)
+            .iter()
+            .map(|v| {
                 v["tilt_angles_rad"]
                     .as_array()
                     .unwrap()
