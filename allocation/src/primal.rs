@@ -126,6 +126,7 @@ struct LeanRun<'a> {
     w: &'a Vec6,
     limits: Limits,
     g_blocks: &'a [Mat6],
+    gram: &'a [[f64; 4]],
 }
 
 /// A run's cap on Newton steps and its gap tolerance (`tol_abs + tol_rel F`).
@@ -513,15 +514,15 @@ fn arc_multiplier(y: [f64; 2], g: [f64; 2], r: f64) -> f64 {
 /// The lean loop's trial point: `y + alpha dy`, arcs retracted onto their circles (as
 /// [`Primal::retract`]).
 #[inline(always)]
-fn lean_retract(
-    y: &[f64; 12],
-    dy: &[[f64; 2]; 6],
-    arc: &[bool; 6],
-    r: &[f64; 6],
+fn lean_retract<const NG: usize, const NY: usize>(
+    y: &[f64; NY],
+    dy: &[[f64; 2]; NG],
+    arc: &[bool; NG],
+    r: &[f64; NG],
     alpha: f64,
-) -> [f64; 12] {
-    let mut yt = [0.0; 12];
-    for i in 0..6 {
+) -> [f64; NY] {
+    let mut yt = [0.0; NY];
+    for i in 0..NG.min(NY / 2) {
         let mut q = [y[2 * i] + alpha * dy[i][0], y[2 * i + 1] + alpha * dy[i][1]];
         if arc[i] {
             q = onto_circle(q, r[i]);
@@ -529,6 +530,60 @@ fn lean_retract(
         (yt[2 * i], yt[2 * i + 1]) = (q[0], q[1]);
     }
     yt
+}
+
+/// The lean loop's Newton matrix for four or eight groups: [`Primal::assemble`]'s group-pair
+/// blocks with the same arithmetic in the same order (the lower triangle; `first[i]` is group
+/// `i`'s first variable, `vd` an arc's direction), the arc curvature `mu_i` on the diagonal,
+/// clamped at 0 when `clamp`.
+#[inline(always)]
+fn lean_pairs<const N: usize, const NG: usize>(
+    m: &mut [[f64; N]; N],
+    gram: &[[f64; 4]],
+    (arc, first): (&[bool; NG], &[usize; NG]),
+    vd: &[[f64; 2]; N],
+    mu: &[f64; NG],
+    clamp: bool,
+) {
+    // (The offsets are below N by construction; the clamps keep the indexing panic-free.)
+    let at = |a: usize| a.min(N - 1);
+    for i in 0..NG {
+        let oi = at(first[i]);
+        let di = vd[oi];
+        for j in 0..i + 1 {
+            let Some(g) = gram.get(i * NG + j) else {
+                return;
+            };
+            let oj = at(first[j]);
+            match (arc[i], arc[j]) {
+                (true, true) => {
+                    let dj = vd[oj];
+                    let u = [di[0] * g[0] + di[1] * g[2], di[0] * g[1] + di[1] * g[3]];
+                    m[oi][oj] = u[0] * dj[0] + u[1] * dj[1];
+                }
+                (true, false) => {
+                    m[oi][oj] = di[0] * g[0] + di[1] * g[2];
+                    m[oi][at(oj + 1)] = di[0] * g[1] + di[1] * g[3];
+                }
+                (false, true) => {
+                    let dj = vd[oj];
+                    m[oi][oj] = g[0] * dj[0] + g[1] * dj[1];
+                    m[at(oi + 1)][oj] = g[2] * dj[0] + g[3] * dj[1];
+                }
+                (false, false) => {
+                    m[oi][oj] = g[0];
+                    m[at(oi + 1)][oj] = g[2];
+                    if j != i {
+                        m[oi][at(oj + 1)] = g[1];
+                    }
+                    m[at(oi + 1)][at(oj + 1)] = g[3];
+                }
+            }
+        }
+        if arc[i] {
+            m[oi][oi] += if clamp { mu[i].max(0.0) } else { mu[i] };
+        }
+    }
 }
 
 /// `[c0 . v, c1 . v]` from interleaved columns.
@@ -968,25 +1023,37 @@ impl Primal {
         let mut after_step = false;
         // The lean loop first while its conditions hold (six groups on discs, free or on
         // their arcs); a change of modes it makes itself re-enters it at the new count.
-        while NG == 6
+        while matches!(NG, 4 | 6 | 8)
             && self.lean_enabled()
-            && let Some(k) = self.lean_size(p)
+            && let Some(k) = self.lean_size::<NG>(p)
         {
             let run = LeanRun {
                 w,
                 limits,
                 g_blocks,
+                gram,
             };
             let state = (&mut iterations, &mut prev_ratio, &mut early_tried);
             let at = (f, wr);
-            let exit = match k {
-                6 => self.lean::<6>(p, run, state, at, after_step),
-                7 => self.lean::<7>(p, run, state, at, after_step),
-                8 => self.lean::<8>(p, run, state, at, after_step),
-                9 => self.lean::<9>(p, run, state, at, after_step),
-                10 => self.lean::<10>(p, run, state, at, after_step),
-                11 => self.lean::<11>(p, run, state, at, after_step),
-                _ => self.lean::<12>(p, run, state, at, after_step),
+            // One compiled variable count per shape (the group count plus the free groups).
+            let exit = match (NG, k) {
+                (4, 4) => self.lean::<4, 4, 8>(p, run, state, at, after_step),
+                (4, 5) => self.lean::<5, 4, 8>(p, run, state, at, after_step),
+                (4, 6) => self.lean::<6, 4, 8>(p, run, state, at, after_step),
+                (4, 7) => self.lean::<7, 4, 8>(p, run, state, at, after_step),
+                (4, _) => self.lean::<8, 4, 8>(p, run, state, at, after_step),
+                (6, 6) => self.lean::<6, 6, 12>(p, run, state, at, after_step),
+                (6, 7) => self.lean::<7, 6, 12>(p, run, state, at, after_step),
+                (6, 8) => self.lean::<8, 6, 12>(p, run, state, at, after_step),
+                (6, 9) => self.lean::<9, 6, 12>(p, run, state, at, after_step),
+                (6, 10) => self.lean::<10, 6, 12>(p, run, state, at, after_step),
+                (6, 11) => self.lean::<11, 6, 12>(p, run, state, at, after_step),
+                (6, _) => self.lean::<12, 6, 12>(p, run, state, at, after_step),
+                (_, 8) => self.lean::<8, 8, 16>(p, run, state, at, after_step),
+                (_, 9) => self.lean::<9, 8, 16>(p, run, state, at, after_step),
+                (_, 10) => self.lean::<10, 8, 16>(p, run, state, at, after_step),
+                (_, 11) => self.lean::<11, 8, 16>(p, run, state, at, after_step),
+                (_, _) => self.lean::<12, 8, 16>(p, run, state, at, after_step),
             };
             match exit {
                 LeanExit::Certified => return (PrimalOutcome::Certified, iterations),
@@ -1701,21 +1768,27 @@ impl Primal {
         true
     }
 
-    /// The lean loop's variable count (six plus the free groups) when it applies: six
-    /// groups, every set a disc, every group free or on its arc.
-    fn lean_size(&self, p: &ReferenceProblem) -> Option<usize> {
-        let mut k = 6;
-        for i in 0..6 {
+    /// The lean loop's variable count (the `NG` groups plus the free ones) when it applies:
+    /// a compiled group count (4, 6 or 8), every set a disc or a wedge, every group free or on
+    /// its arc, and at most 12 variables (the general loop's largest compiled Newton size,
+    /// whose arithmetic the lean loop repeats; eight groups with more than four free take
+    /// the general loop).
+    fn lean_size<const NG: usize>(&self, p: &ReferenceProblem) -> Option<usize> {
+        if p.group_count() != NG {
+            return None;
+        }
+        let mut k = NG;
+        for i in 0..NG {
             if !matches!(p.sets.get(i)?.kind, SetKind::Disc | SetKind::Wedge) {
                 return None;
             }
-            match self.mode[i] {
+            match self.mode.get(i)? {
                 PMode::Arc => {}
                 PMode::Free => k += 1,
                 _ => return None,
             }
         }
-        Some(k)
+        (k <= KFIX).then_some(k)
     }
 
     /// The primal method's loop for six groups whose sets are discs or wedges, each group free
@@ -1733,7 +1806,7 @@ impl Primal {
     /// loop goes on from `self.y` as if it had taken those steps itself (a step declined
     /// there is computed again). `Certified` and `Capped` leave the point's gradients and
     /// multipliers where the general loop leaves them.
-    fn lean<const N: usize>(
+    fn lean<const N: usize, const NG: usize, const NY: usize>(
         &mut self,
         p: &ReferenceProblem,
         run: LeanRun<'_>,
@@ -1745,21 +1818,25 @@ impl Primal {
             w,
             limits,
             g_blocks,
+            gram,
         } = run;
         let (iterations, prev_ratio, early_tried) = state;
         // Anti-cycling flags a release set, cleared by the next accepted step.
-        let mut flagged = self.released[..6]
+        let mut flagged = self.released[..NG]
             .iter()
-            .chain(&self.early[..6])
-            .chain(&self.pinned[..6])
+            .chain(&self.early[..NG])
+            .chain(&self.pinned[..NG])
             .any(|&b| b);
-        let mut y: [f64; 12] = core::array::from_fn(|j| self.y[j]);
+        let mut y: [f64; NY] = core::array::from_fn(|j| self.y[j]);
         // Per variable: its group, and which of a free group's two components (arcs: 0).
         let mut vg = [0usize; N];
         let mut comp = [0usize; N];
-        let mut arc = [false; 6];
+        let mut arc = [false; NG];
+        // Per group: its first variable (the group-pair assembly's offsets).
+        let mut first = [0usize; NG];
         let mut o = 0;
-        for i in 0..6 {
+        for i in 0..NG {
+            first[i] = o;
             arc[i] = self.mode[i] == PMode::Arc;
             let count = if arc[i] { 1 } else { 2 };
             for c in 0..count {
@@ -1779,14 +1856,14 @@ impl Primal {
                 counters: Counters::default(),
             };
         }
-        let r: [f64; 6] = core::array::from_fn(|i| p.sets[i].r);
-        let inv_r: [f64; 6] = core::array::from_fn(|i| 1.0 / r[i]);
+        let r: [f64; NG] = core::array::from_fn(|i| p.sets[i].r);
+        let inv_r: [f64; NG] = core::array::from_fn(|i| 1.0 / r[i]);
         loop {
             // The gradients and their largest component (`gradients`).
-            let mut g = [[0.0; 2]; 6];
+            let mut g = [[0.0; 2]; NG];
             let mut scale = 0.0;
-            let mut mu = [0.0; 6];
-            for i in 0..6 {
+            let mut mu = [0.0; NG];
+            for i in 0..NG {
                 let yi = [y[2 * i], y[2 * i + 1]];
                 let h = columns_dot2(&self.cols2[i], &wr);
                 g[i] = [h[0] + p.lambda * yi[0], h[1] + p.lambda * yi[1]];
@@ -1803,7 +1880,7 @@ impl Primal {
             let mut vd = [[0.0; 2]; N];
             let mut rhs = [0.0; N];
             for v in 0..N {
-                let i = vg[v].min(5);
+                let i = vg[v].min(NG - 1);
                 if arc[i] {
                     let inv = inv_r[i];
                     vd[v] = [y[2 * i + 1] * inv, -y[2 * i] * inv];
@@ -1819,39 +1896,45 @@ impl Primal {
             let ratio = reduced / scale.max(1e-300);
             if reduced <= KKT_REL * scale {
                 if after_step {
-                    self.y[..12].copy_from_slice(&y);
-                    self.grad[..6].copy_from_slice(&g);
+                    self.y[..NY].copy_from_slice(&y);
+                    self.grad[..NG].copy_from_slice(&g);
                     let tol = p.tolerance(limits.tol_abs, limits.tol_rel, f, &wr, w);
-                    if self.gap_bound_n::<6>(p, g_blocks, tol) <= tol {
+                    if self.gap_bound_n::<NG>(p, g_blocks, tol) <= tol {
                         // The multipliers at the point, as the general loop leaves them.
-                        self.mu[..6].copy_from_slice(&mu);
+                        self.mu[..NG].copy_from_slice(&mu);
                         return LeanExit::Certified;
                     }
                 }
                 return self.lean_handover(&y, f, wr, after_step);
             }
-            // The Newton system `J^T H J + diag(mu)`: `newton_fixed`'s six-group assembly
-            // (`T = H J`, then `J^T T`) in the same order, the lower triangle's entries only.
-            // A wrong-sign multiplier enters as it is, clamped at 0 if that is indefinite.
+            // The Newton system `J^T H J + diag(mu)`, assembled as `newton_fixed` does at this
+            // group count, in the same order, the lower triangle's entries only: for six
+            // groups `T = H J`, then `J^T T`; for four and eight the group-pair blocks of
+            // `assemble`. A wrong-sign multiplier enters as it is, clamped at 0 if that is
+            // indefinite.
             let mut m = [[0.0; N]; N];
             let mut factored = false;
             for clamp in [false, true] {
                 if clamp && !wrong_sign {
                     break;
                 }
-                for u in 0..N {
-                    let i = vg[u].min(5);
-                    let d = vd[u];
-                    for v in 0..u + 1 {
-                        let j = vg[v].min(5);
-                        let e = vd[v];
-                        let (r0, r1) = (&self.h12[2 * j], &self.h12[2 * j + 1]);
-                        let t0 = e[0] * r0[2 * i] + e[1] * r1[2 * i];
-                        let t1 = e[0] * r0[2 * i + 1] + e[1] * r1[2 * i + 1];
-                        m[u][v] = d[0] * t0 + d[1] * t1;
+                if NG == 6 {
+                    for u in 0..N {
+                        let i = vg[u].min(5);
+                        let d = vd[u];
+                        for v in 0..u + 1 {
+                            let j = vg[v].min(5);
+                            let e = vd[v];
+                            let (r0, r1) = (&self.h12[2 * j], &self.h12[2 * j + 1]);
+                            let t0 = e[0] * r0[2 * i] + e[1] * r1[2 * i];
+                            let t1 = e[0] * r0[2 * i + 1] + e[1] * r1[2 * i + 1];
+                            m[u][v] = d[0] * t0 + d[1] * t1;
+                        }
+                        let curv = if arc[i] { mu[i] } else { 0.0 };
+                        m[u][u] += if clamp && curv < 0.0 { 0.0 } else { curv };
                     }
-                    let curv = if arc[i] { mu[i] } else { 0.0 };
-                    m[u][u] += if clamp && curv < 0.0 { 0.0 } else { curv };
+                } else {
+                    lean_pairs(&mut m, gram, (&arc, &first), &vd, &mu, clamp);
                 }
                 if ldl_padded(&mut m) {
                     factored = true;
@@ -1890,9 +1973,9 @@ impl Primal {
             }
             // The step per group, and the first free group whose full step leaves its disc
             // (`consider`'s order: the smallest crossing, the first group at a tie).
-            let mut dy = [[0.0; 2]; 6];
+            let mut dy = [[0.0; 2]; NG];
             for v in 0..N {
-                let i = vg[v].min(5);
+                let i = vg[v].min(NG - 1);
                 if arc[i] {
                     dy[i] = [vd[v][0] * x[v], vd[v][1] * x[v]];
                 } else {
@@ -1901,7 +1984,7 @@ impl Primal {
             }
             let mut alpha_max = 1.0;
             let mut block = None;
-            for i in 0..6 {
+            for i in 0..NG {
                 // A wedge's edge within the step: the general loop's case.
                 let set = &p.sets[i];
                 for hi in [true, false] {
@@ -1929,10 +2012,10 @@ impl Primal {
                 // The whole step projected onto the sets first (it counts as an iteration).
                 let mut yt = lean_retract(&y, &dy, &arc, &r, 1.0);
                 p.project_all(&mut yt);
-                let (ft, wt) = Self::objective::<6>(p, &yt, w);
+                let (ft, wt) = Self::objective::<NG>(p, &yt, w);
                 *iterations += 1;
                 if ft <= f - 1e-4 * dec {
-                    for i in 0..6 {
+                    for i in 0..NG {
                         self.mode[i] = classify(p.set(i), [yt[2 * i], yt[2 * i + 1]]);
                     }
                     if flagged {
@@ -1948,7 +2031,7 @@ impl Primal {
             let mut accepted = None;
             for _ in 0..30 {
                 let yt = lean_retract(&y, &dy, &arc, &r, alpha);
-                let (ft, wt) = Self::objective::<6>(p, &yt, w);
+                let (ft, wt) = Self::objective::<NG>(p, &yt, w);
                 if ft <= f - 1e-4 * alpha * dec {
                     accepted = Some((yt, ft, wt));
                     break;
@@ -1985,8 +2068,8 @@ impl Primal {
                 && let Some(i) = block
             {
                 // The blocking group settles on its arc (`settle`).
-                self.y[..12].copy_from_slice(&y);
-                (f, wr) = self.settle::<6>(p, w, i, PMode::Arc);
+                self.y[..NY].copy_from_slice(&y);
+                (f, wr) = self.settle::<NG>(p, w, i, PMode::Arc);
                 // (`self.y` holds the settled point now.)
                 return if plain {
                     LeanExit::Remodel { f, wr, after_step }
@@ -2000,7 +2083,7 @@ impl Primal {
                 };
             }
             if !plain {
-                self.y[..12].copy_from_slice(&y);
+                self.y[..NY].copy_from_slice(&y);
                 return LeanExit::Handover {
                     f,
                     wr,
@@ -2013,19 +2096,19 @@ impl Primal {
 
     /// The lean loop's release (`release`, or `release_steepest_arc` when `early`) with its
     /// multipliers and gradients written where those read them; true when a mode changed.
-    fn lean_release(
+    fn lean_release<const NG: usize>(
         &mut self,
         p: &ReferenceProblem,
-        mu: &[f64; 6],
-        g: &[[f64; 2]; 6],
+        mu: &[f64; NG],
+        g: &[[f64; 2]; NG],
         early: bool,
     ) -> bool {
-        self.mu[..6].copy_from_slice(mu);
-        self.grad[..6].copy_from_slice(g);
+        self.mu[..NG].copy_from_slice(mu);
+        self.grad[..NG].copy_from_slice(g);
         if early {
-            self.release_steepest_arc::<6>(p)
+            self.release_steepest_arc::<NG>(p)
         } else {
-            self.release::<6>(p)
+            self.release::<NG>(p)
         }
     }
 
@@ -2038,22 +2121,22 @@ impl Primal {
 
     /// The lean loop's exit at its cap, leaving the point's gradients and multipliers where
     /// the general loop leaves them (the dual fallback starts from the multipliers).
-    fn lean_capped(&mut self, y: &[f64; 12], mu: &[f64; 6], g: &[[f64; 2]; 6]) -> LeanExit {
-        self.y[..12].copy_from_slice(y);
-        self.mu[..6].copy_from_slice(mu);
-        self.grad[..6].copy_from_slice(g);
+    fn lean_capped(&mut self, y: &[f64], mu: &[f64], g: &[[f64; 2]]) -> LeanExit {
+        self.y[..y.len()].copy_from_slice(y);
+        self.mu[..mu.len()].copy_from_slice(mu);
+        self.grad[..g.len()].copy_from_slice(g);
         LeanExit::Capped
     }
 
     /// The lean loop's re-entry at new modes (set in `self.mode`) from the point `y`.
-    fn lean_remodel(&mut self, y: &[f64; 12], f: f64, wr: Vec6, after_step: bool) -> LeanExit {
-        self.y[..12].copy_from_slice(y);
+    fn lean_remodel(&mut self, y: &[f64], f: f64, wr: Vec6, after_step: bool) -> LeanExit {
+        self.y[..y.len()].copy_from_slice(y);
         LeanExit::Remodel { f, wr, after_step }
     }
 
     /// The lean loop's exit to the general loop from the point `y`.
-    fn lean_handover(&mut self, y: &[f64; 12], f: f64, wr: Vec6, after_step: bool) -> LeanExit {
-        self.y[..12].copy_from_slice(y);
+    fn lean_handover(&mut self, y: &[f64], f: f64, wr: Vec6, after_step: bool) -> LeanExit {
+        self.y[..y.len()].copy_from_slice(y);
         LeanExit::Handover {
             f,
             wr,

@@ -1364,78 +1364,120 @@ mod tests {
         all
     }
 
-    /// The primal method's lean loop (six groups whose sets are discs or wedges, each free or
-    /// on its arc; `Primal::lean`) takes the general loop's steps to the bit: two allocators
-    /// of the paper's vehicle, one with the lean loop off, given the same random wrenches
-    /// (hover to far outside the attainable set, warm-started from each other's identical
-    /// previous outputs), without and with the rate limit, return the same statuses,
-    /// iteration counts, certificates, forces, tilts and rotor speeds, bit for bit; and the
-    /// lean loop did take most of the primal steps (it is not idle).
+    /// The vehicles of the lean loop's tests: the paper's, the quadrotor and the eight-group
+    /// vehicle (wedges: the lean loop takes some steps) and those two with full-turn servos
+    /// (discs: it takes most of them without the rate limit).
+    fn lean_vehicles() -> Vec<(&'static str, Vehicle)> {
+        let mut all: Vec<_> = vehicles()
+            .into_iter()
+            .filter(|(name, _)| matches!(*name, "bodie2019" | "quad_tilt_arms" | "octo_tilt_rotor"))
+            .collect();
+        let toml = |s: &str| Vehicle::from_toml_str(s).unwrap();
+        all.push((
+            "quad_full_turn",
+            toml(include_str!("../tests/vehicles/quad_full_turn.toml")),
+        ));
+        all.push((
+            "octo_full_turn",
+            toml(include_str!("../tests/vehicles/octo_full_turn.toml")),
+        ));
+        all
+    }
+
+    /// The primal method's lean loop (four, six or eight groups whose sets are discs or
+    /// wedges, each free or on its arc; `Primal::lean`) takes the general loop's steps to the
+    /// bit: on the paper's vehicle, the quadrotor and the eight-group vehicle (and those two with
+    /// full-turn servos), two allocators,
+    /// one with the lean loop off, given the same random wrenches (hover to far outside the
+    /// attainable set, warm-started from each other's identical previous outputs), without
+    /// and with the rate limit, return the same statuses, iteration counts, certificates,
+    /// forces, tilts and rotor speeds, bit for bit; and the lean loop did take steps (it is
+    /// not idle): most of them without the rate limit where the sets are discs.
     #[test]
     fn the_lean_loop_takes_the_general_loops_steps() {
-        let v = Vehicle::bodie2019();
         let mut sym = uniform(0x1ea9_u64);
-        // Without the rate limit the sets are discs; with the control period's a saturated
-        // group sits mostly at a corner of its narrow wedge (the lean loop seldom applies);
-        // a 0.2 s step widens the wedges enough for it to take some steps with edges near.
-        for dt in [0.0, v.control_period_s(), 0.2] {
-            let settings = AllocatorSettings {
-                dt_s: dt,
-                ..AllocatorSettings::default()
-            };
-            let mut lean = Realtime::new(&v, &settings).unwrap();
-            let mut general = Realtime::new(&v, &settings).unwrap();
-            general.primal.lean_on = false;
-            let (mut a, mut b) = (lean.new_output(), general.new_output());
-            let mut steps = 0u64;
-            for k in 0..6000 {
-                let w = wrench(&v, [10.0, 40.0, 150.0][k % 3], &mut sym);
-                let ia = lean.allocate(&w, &mut a);
-                let ib = general.allocate(&w, &mut b);
-                assert_eq!(
-                    (ia.status, ia.iterations, ia.certificate),
-                    (ib.status, ib.iterations, ib.certificate),
-                    "dt {dt} call {k}"
-                );
-                steps += u64::from(ia.iterations);
-                let bits = |o: &AllocationOutput| {
-                    [&o.group_forces_n, &o.tilt_angles_rad, &o.rotor_speeds_rad_s]
-                        .map(|x| x.iter().map(|v| v.to_bits()).collect::<Vec<_>>())
+        for (name, v) in lean_vehicles() {
+            let calls = if name == "bodie2019" { 6000 } else { 3000 };
+            // Without the rate limit the paper's vehicle's sets are discs; with the control
+            // period's a saturated group sits mostly at a corner of its narrow wedge (the lean
+            // loop seldom applies); a 0.2 s step widens the wedges enough for it to take some
+            // steps with edges near.
+            for dt in [0.0, v.control_period_s(), 0.2] {
+                let settings = AllocatorSettings {
+                    dt_s: dt,
+                    ..AllocatorSettings::default()
                 };
-                assert_eq!(bits(&a), bits(&b), "dt {dt} call {k}");
-            }
-            assert_eq!(general.primal.lean_steps, 0);
-            // Without the rate limit most steps are the lean loop's (not all: the wrench dual
-            // and the fallbacks take theirs, and the general loop those after a release).
-            let took = lean.primal.lean_steps;
-            if dt == 0.0 {
-                assert!(2 * took > steps, "dt {dt}: {took} of {steps} steps");
-            } else if dt == 0.2 {
-                assert!(took > 0, "dt {dt}: {took} of {steps} steps");
+                let mut lean = Realtime::new(&v, &settings).unwrap();
+                let mut general = Realtime::new(&v, &settings).unwrap();
+                general.primal.lean_on = false;
+                let (mut a, mut b) = (lean.new_output(), general.new_output());
+                let mut steps = 0u64;
+                for k in 0..calls {
+                    let w = wrench(&v, [10.0, 40.0, 150.0][k % 3], &mut sym);
+                    let ia = lean.allocate(&w, &mut a);
+                    let ib = general.allocate(&w, &mut b);
+                    assert_eq!(
+                        (ia.status, ia.iterations, ia.certificate),
+                        (ib.status, ib.iterations, ib.certificate),
+                        "{name} dt {dt} call {k}"
+                    );
+                    steps += u64::from(ia.iterations);
+                    let bits = |o: &AllocationOutput| {
+                        [&o.group_forces_n, &o.tilt_angles_rad, &o.rotor_speeds_rad_s]
+                            .map(|x| x.iter().map(|v| v.to_bits()).collect::<Vec<_>>())
+                    };
+                    assert_eq!(bits(&a), bits(&b), "{name} dt {dt} call {k}");
+                }
+                assert_eq!(general.primal.lean_steps, 0);
+                // Without the rate limit, on discs, most steps are the lean loop's (not all:
+                // the wrench dual and the fallbacks take theirs, and the general loop those
+                // after a release).
+                let took = lean.primal.lean_steps;
+                if (name == "bodie2019" || name.ends_with("full_turn")) && dt == 0.0 {
+                    assert!(2 * took > steps, "{name} dt {dt}: {took} of {steps} steps");
+                } else if dt == 0.0 || dt == 0.2 {
+                    assert!(took > 0, "{name} dt {dt}: {took} of {steps} steps");
+                }
             }
         }
     }
 
-    /// The lean loop leaves a run's state as the general loop does, at every exit: from the
-    /// sweeps' point of random wrenches (hover to far outside the attainable set, without and
+    /// The lean loop leaves a run's state as the general loop does, at every exit, on the
+    /// vehicles of `lean_vehicles`: from the sweeps' point of
+    /// random wrenches (hover to far outside the attainable set, without and
     /// with a wide rate limit), primal runs capped at 1, 2, 3, 5 and 40 steps, with the lean
     /// loop on and off, end with the same outcome and steps and the same point, modes,
     /// multipliers and gradients bit for bit (the fallbacks start from the multipliers: a
     /// capped lean run once left stale ones, which 2,000,000 calls exposed and this catches).
     #[test]
     fn a_lean_run_ends_in_the_general_runs_state() {
-        let v = Vehicle::bodie2019();
         let mut sym = uniform(0x5ca1e_u64);
+        for (name, v) in lean_vehicles() {
+            a_lean_run_ends_in_the_general_runs_state_on(name, &v, &mut sym);
+        }
+    }
+
+    /// [`a_lean_run_ends_in_the_general_runs_state`] on one vehicle.
+    fn a_lean_run_ends_in_the_general_runs_state_on(
+        name: &str,
+        v: &Vehicle,
+        sym: &mut impl FnMut() -> f64,
+    ) {
+        let (calls, min_capped) = if name == "bodie2019" {
+            (1500, 500)
+        } else {
+            (600, 100)
+        };
         for dt in [0.0, 0.2] {
             let settings = AllocatorSettings {
                 dt_s: dt,
                 ..AllocatorSettings::default()
             };
-            let mut rt = Realtime::new(&v, &settings).unwrap();
+            let mut rt = Realtime::new(v, &settings).unwrap();
             let out = rt.new_output();
             let mut capped = 0;
-            for k in 0..1500 {
-                let w = wrench(&v, [10.0, 40.0, 150.0, 1000.0][k % 4], &mut sym);
+            for k in 0..calls {
+                let w = wrench(v, [10.0, 40.0, 150.0, 1000.0][k % 4], &mut *sym);
                 if !rt.problem.begin(&w, &out, &mut rt.y).unwrap() {
                     continue;
                 }
@@ -1452,19 +1494,27 @@ mod tests {
                     let [a, b] = runs
                         .each_mut()
                         .map(|r| r.solve(&rt.problem, &w, rt.limits(cap), blocks));
-                    assert_eq!(a, b, "dt {dt} call {k} cap {cap}");
+                    assert_eq!(a, b, "{name} dt {dt} call {k} cap {cap}");
                     capped += usize::from(a.0 == PrimalOutcome::Capped);
                     let bits = |x: &[f64]| x.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
                     let [ra, rb] = &runs;
-                    assert_eq!(bits(&ra.y), bits(&rb.y), "dt {dt} call {k} cap {cap}");
-                    assert_eq!(ra.mode, rb.mode, "dt {dt} call {k} cap {cap}");
-                    assert_eq!(bits(&ra.mu), bits(&rb.mu), "dt {dt} call {k} cap {cap}");
+                    assert_eq!(
+                        bits(&ra.y),
+                        bits(&rb.y),
+                        "{name} dt {dt} call {k} cap {cap}"
+                    );
+                    assert_eq!(ra.mode, rb.mode, "{name} dt {dt} call {k} cap {cap}");
+                    assert_eq!(
+                        bits(&ra.mu),
+                        bits(&rb.mu),
+                        "{name} dt {dt} call {k} cap {cap}"
+                    );
                     let (ga, gb) = (ra.grad.as_flattened(), rb.grad.as_flattened());
-                    assert_eq!(bits(ga), bits(gb), "dt {dt} call {k} cap {cap}");
+                    assert_eq!(bits(ga), bits(gb), "{name} dt {dt} call {k} cap {cap}");
                 }
             }
             // The small caps bind (the exit under test).
-            assert!(capped > 500, "dt {dt}: {capped} capped runs");
+            assert!(capped > min_capped, "{name} dt {dt}: {capped} capped runs");
         }
     }
 
@@ -1473,8 +1523,10 @@ mod tests {
     /// wrenches (hover to far outside the attainable set, without and with a wide rate
     /// limit), the sweeps end at the same point and, from there, the primal method and the
     /// interior point return the same outcome and steps and the same point, modes and
-    /// multipliers, and the objective the same value and residual, at either count. (Six groups' compiled primal method has
-    /// its own Newton assembly and lean loop, whose tests are above.)
+    /// multipliers, and the objective the same value and residual, at either count (the compiled
+    /// counts' primal method runs its lean loop where it applies, the run-time count never:
+    /// this compares the two loops as well). (Six groups' compiled primal method has its own
+    /// Newton assembly, whose lean loop the tests above compare with its general loop.)
     #[test]
     fn the_compiled_group_counts_take_the_run_time_counts_steps() {
         let bits = |x: &[f64]| x.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
