@@ -308,7 +308,11 @@
 //! 22 us on session 6's VM), and the bound (B1) is 41-43 us there, nearly twice that: the budget must cover a call that runs
 //! every fallback, and the interior point's iterations (about 11k instructions each, 1.3-1.4
 //! us; 1.7-1.8 us there) are the costliest. On the eight-group vehicle (16 x 16
-//! interior-point systems) the bound is about 120 us (98-112 us there).
+//! interior-point systems) the bound is about 120 us (98-112 us there). The budget's size
+//! and the phases' order were measured on the paper's vehicle and the test geometries: on
+//! random vehicles (`tests/random_vehicles.rs`: odd tilt axes, offset servo ranges, wrench
+//! weights over six decades) about 3e-4 of calls return [`Status::MaxIterations`] and some
+//! end far above Clarabel's objective (the README gives the figures); they stay feasible.
 //!
 //! ## Tilts, idle speed, priorities, faults
 //! - Tilts are continuous: `a = a_prev + atan2(sin(a - a_prev), cos(a - a_prev))` never jumps

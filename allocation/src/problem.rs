@@ -226,6 +226,19 @@ impl GroupSet {
                     if pl > 0.0 && tl > 0.0 {
                         return self.edge(self.d_lo, tl);
                     }
+                    // Neither edge by those tests, yet along one: a point on an edge's line
+                    // whose inside test failed by rounding. A half-turn wedge (a servo range
+                    // wider than a half turn) has both edges on one line, so `n . v <= 0`
+                    // and `c . v < 0` can both hold for a point on it; the apex would move
+                    // such a point by its whole length (measured: 6 N on a random vehicle).
+                    // In exact arithmetic both `t` are <= 0 here (the polar cone: the apex).
+                    if th > 0.0 || tl > 0.0 {
+                        return if th >= tl {
+                            self.edge(self.d_hi, th)
+                        } else {
+                            self.edge(self.d_lo, tl)
+                        };
+                    }
                     ([0.0, 0.0], Jacobian::Zero)
                 }
             }
@@ -1470,6 +1483,53 @@ impl ReferenceProblem {
 mod tests {
     use super::*;
     use crate::test_support::{uniform, vehicles, wrench};
+
+    /// The projection onto a wedge keeps a point on an edge's line there: on half-turn wedges
+    /// (a servo range wider than a half turn, both edges on one line) whose bisector is at a
+    /// random angle, points on the edge line up to a hair either side of it (1e-15 of their
+    /// length, the rounding of a projection) move by at most 1e-12 N, never to the apex;
+    /// projecting twice moves
+    /// no further; a point in the polar region (none on a half turn) still goes to the apex
+    /// of a narrower wedge. With the apex fallback alone, a point on the line was moved by
+    /// its whole length in about 2% of these cases (random vehicles measured a "violation"
+    /// of 6 N and `realtime` ended up to 1e8 times worse than Clarabel).
+    #[test]
+    fn a_point_on_a_wedges_edge_stays_on_it() {
+        let mut u = uniform(0xed9e);
+        let mut moved_before = 0;
+        for _ in 0..20_000 {
+            let centre = PI * u();
+            let set = GroupSet::wedge(
+                20.0,
+                dir(centre),
+                dir(centre - FRAC_PI_2),
+                dir(centre + FRAC_PI_2),
+            );
+            for edge in [set.d_lo, set.d_hi] {
+                let t = 20.0 * (0.5 * u() + 0.5);
+                let hair = 1e-15 * t * u();
+                let v = [t * edge[0] + hair * set.c[0], t * edge[1] + hair * set.c[1]];
+                let (p, _) = set.project(v);
+                let moved = sqrt(dot([v[0] - p[0], v[1] - p[1]], [v[0] - p[0], v[1] - p[1]]));
+                assert!(moved <= 1e-12, "centre {centre} v {v:?} -> {p:?}");
+                let (q, _) = set.project(p);
+                assert!((q[0] - p[0]).abs() <= 1e-12 && (q[1] - p[1]).abs() <= 1e-12);
+                // What the apex fallback alone gave: the whole point, or a hair.
+                let ph = dot(v, set.n_hi);
+                let pl = dot(v, set.n_lo);
+                let inside = ph <= 0.0 && pl <= 0.0 && dot(v, set.c) >= 0.0;
+                let by_tests =
+                    (ph > 0.0 && dot(v, set.d_hi) > 0.0) || (pl > 0.0 && dot(v, set.d_lo) > 0.0);
+                moved_before += usize::from(!inside && !by_tests);
+            }
+        }
+        // The case under test occurs.
+        assert!(moved_before > 300, "{moved_before}");
+        // The polar region of a 60-degree wedge still projects to the apex.
+        let narrow = GroupSet::wedge(20.0, dir(0.0), dir(-0.5), dir(0.5));
+        let (p, _) = narrow.project([0.3, -3.0]);
+        assert_eq!(p, [0.0, 0.0]);
+    }
 
     /// The read-out's pair lanes give one group at a time's bits for `f = |x|`, `1 / f` and
     /// the speed `sqrt(f / k)`, and its steps match libm's `atan2` of the same cross and dot

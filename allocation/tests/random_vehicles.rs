@@ -1,0 +1,246 @@
+//! Random vehicles: the allocator must take any vehicle a config file describes, so this test
+//! builds valid vehicles of 1 to 10 groups at random (arm positions, tilt axes horizontal or
+//! not, thrust axes, servo ranges of a full turn, none, a hair, or up to 6 rad wide and
+//! off-centre, one or two rotors with or without an idle speed, rate limits, wrench weights
+//! over six decades, regularization down to 1e-9), and runs wrenches from zero and hover to
+//! 1e150, with groups failing and coming back at run time, through `pinv`, `realtime` and,
+//! without the rate limit, Clarabel. Every call of every strategy must give a status other
+//! than `InvalidInput`, finite outputs, no group outside its set by more than 1e-6 N and every
+//! rotor at zero or within its speed limits.
+//!
+//! It also reports how often `realtime` returns `MaxIterations` and how far its objective
+//! ends above Clarabel's: not asserted, since the work budget that bounds every call's time
+//! was sized on the paper's vehicle and these vehicles are far harder (the README gives the
+//! figures). 160 vehicles by default (a few seconds; vehicle 144 is one the projection
+//! fault put outside its set); `OMAV_RANDOM_VEHICLES=400 cargo test
+//! --release -p omav-allocation --test random_vehicles -- --nocapture` runs more.
+//!
+//! It found the projection onto a half-turn wedge (a servo range wider than a half turn)
+//! sending a point on its edge line to zero force when rounding failed both its tests
+//! (`GroupSet::project`): on 400 such vehicles (an earlier form of this generator) `pinv` and
+//! `realtime` then read up to 6 N outside their sets and `realtime` ended up to 1e8 times
+//! above Clarabel.
+
+mod common;
+
+use common::Lcg;
+use omav_allocation::{
+    AllocationOutput, Allocator, AllocatorSettings, Clarabel, Pinv, Realtime, Status,
+};
+use omav_model::Vehicle;
+
+/// Uniform in `[0, 1)`.
+fn unit(rng: &mut Lcg) -> f64 {
+    0.5 * (rng.sym() + 1.0)
+}
+
+/// A random unit vector.
+fn direction(rng: &mut Lcg) -> [f64; 3] {
+    loop {
+        let v = [rng.sym(), rng.sym(), rng.sym()];
+        let n = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+        if n > 0.1 {
+            return [v[0] / n, v[1] / n, v[2] / n];
+        }
+    }
+}
+
+fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
+}
+
+/// A random vehicle from the paper's (its rotors' coefficients, mass and the rest), or
+/// `None` when the model rejects it.
+fn random_vehicle(rng: &mut Lcg) -> Option<Vehicle> {
+    use core::f64::consts::{PI, TAU};
+    let mut v = Vehicle::bodie2019();
+    let proto = v.arms[0].clone();
+    v.arms.clear();
+    let n = 1 + (unit(rng) * 10.0) as usize;
+    for i in 0..n {
+        let mut a = proto.clone();
+        let ang = i as f64 / n as f64 * TAU + 0.3 * rng.sym();
+        let rad = 0.1 + 0.4 * unit(rng);
+        a.position_m = [rad * ang.cos(), rad * ang.sin(), 0.05 * rng.sym()];
+        let radial = unit(rng) < 0.5;
+        a.tilt_axis = if radial {
+            [ang.cos(), ang.sin(), 0.0]
+        } else {
+            direction(rng)
+        };
+        let t = cross(a.tilt_axis, direction(rng));
+        let tn = (t[0] * t[0] + t[1] * t[1] + t[2] * t[2]).sqrt();
+        a.thrust_axis_at_zero_tilt = if radial && unit(rng) < 0.5 {
+            [0.0, 0.0, 1.0]
+        } else {
+            [t[0] / tn, t[1] / tn, t[2] / tn]
+        };
+        let k = unit(rng);
+        (a.tilt_min_rad, a.tilt_max_rad) = if k < 0.3 {
+            (-PI, PI)
+        } else if k < 0.4 {
+            (0.0, 0.0)
+        } else if k < 0.5 {
+            (-0.01, 0.02)
+        } else {
+            let (c, w) = (0.5 * rng.sym(), 3.0 * unit(rng));
+            (c - w, c + w)
+        };
+        a.tilt_rate_max_rad_s = 0.5 + 10.0 * unit(rng);
+        if unit(rng) < 0.3 {
+            a.rotors.truncate(1);
+        }
+        for r in &mut a.rotors {
+            if unit(rng) < 0.2 {
+                r.speed_min_rad_s = 0.0;
+            }
+            r.speed_max_rad_s = r.speed_min_rad_s + 100.0 + 1500.0 * unit(rng);
+        }
+        v.arms.push(a);
+    }
+    if unit(rng) < 0.3 {
+        for w in &mut v.allocation.wrench_weights {
+            *w = 10f64.powf(3.0 * rng.sym());
+        }
+    }
+    if unit(rng) < 0.2 {
+        v.allocation.regularization = 10f64.powf(-9.0 + 6.0 * unit(rng));
+    }
+    v.validate().ok().map(|()| v)
+}
+
+/// Every rotor at zero or within its speed limits.
+fn speeds_ok(v: &Vehicle, speeds: &[f64]) -> bool {
+    let limits = v.arms.iter().flat_map(|a| &a.rotors);
+    speeds.len() == limits.clone().count()
+        && speeds.iter().zip(limits).all(|(&s, r)| {
+            s == 0.0
+                || (s >= r.speed_min_rad_s * (1.0 - 1e-12)
+                    && s <= r.speed_max_rad_s * (1.0 + 1e-12))
+        })
+}
+
+/// One call's checks: a status other than `InvalidInput`, finite outputs, every group in its
+/// set to 1e-6 N, every rotor at zero or within its limits.
+fn check(
+    v: &Vehicle,
+    (name, (seed, dt, k)): (&str, (u64, f64, usize)),
+    a: &dyn Allocator,
+    status: Status,
+    o: &AllocationOutput,
+) {
+    assert_ne!(
+        status,
+        Status::InvalidInput,
+        "{name} seed {seed} dt {dt} k {k}"
+    );
+    let finite = o
+        .rotor_speeds_rad_s
+        .iter()
+        .chain(&o.tilt_angles_rad)
+        .chain(&o.group_forces_n)
+        .all(|x| x.is_finite());
+    assert!(finite, "{name} seed {seed} dt {dt} k {k}: {o:?}");
+    let viol = a.problem().constraint_violation(&o.group_forces_n);
+    assert!(
+        viol <= 1e-6,
+        "{name} seed {seed} dt {dt} k {k}: {viol} N outside"
+    );
+    assert!(
+        speeds_ok(v, &o.rotor_speeds_rad_s),
+        "{name} seed {seed} dt {dt} k {k}: {:?}",
+        o.rotor_speeds_rad_s
+    );
+}
+
+#[test]
+#[allow(clippy::print_stderr)] // reports the optimality figures it does not assert
+fn every_strategy_stays_feasible_on_random_vehicles() {
+    let count: u64 = std::env::var("OMAV_RANDOM_VEHICLES")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(160);
+    let (mut built, mut calls, mut uncertified, mut above) = (0, 0u64, 0u64, 0u64);
+    let mut compared = 0u64;
+    let mut worst_gap = f64::NEG_INFINITY;
+    for seed in 0..count {
+        let mut rng = Lcg(seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ 0x0a11_0ca7e);
+        let Some(v) = random_vehicle(&mut rng) else {
+            continue;
+        };
+        for dt in [0.0, v.control_period_s(), 0.1] {
+            let settings = AllocatorSettings {
+                dt_s: dt,
+                ..AllocatorSettings::default()
+            };
+            // A vehicle whose allocation matrix lacks rank is refused by every strategy.
+            let Ok(mut rt) = Realtime::new(&v, &settings) else {
+                assert!(Pinv::new(&v, &settings).is_err(), "seed {seed}");
+                continue;
+            };
+            let mut pinv = Pinv::new(&v, &settings).unwrap();
+            let mut clarabel = (dt == 0.0).then(|| Clarabel::new(&v, &settings).unwrap());
+            built += 1;
+            let (mut o_rt, mut o_pinv, mut o_cl) =
+                (rt.new_output(), pinv.new_output(), rt.new_output());
+            for k in 0..300 {
+                let scale = [0.0, 1e-9, 1.0, 10.0, 50.0, 300.0, 1e6, 1e150][k % 8];
+                let mut w = [0.0; 6];
+                for x in &mut w {
+                    *x = scale * rng.sym();
+                }
+                if k % 8 == 0 {
+                    w[2] = v.weight_n();
+                }
+                if k % 50 == 7 {
+                    let g = (unit(&mut rng) * v.arms.len() as f64) as usize;
+                    let failed = unit(&mut rng) < 0.7;
+                    // Refused (the rest could not make every wrench direction) or taken
+                    // by every strategy alike.
+                    if rt.set_group_failed(g, failed).is_ok() {
+                        pinv.set_group_failed(g, failed).unwrap();
+                        if let Some(c) = clarabel.as_mut() {
+                            c.set_group_failed(g, failed).unwrap();
+                        }
+                    }
+                }
+                calls += 1;
+                let at = (seed, dt, k);
+                let i_rt = rt.allocate(&w, &mut o_rt);
+                check(&v, ("realtime", at), &rt, i_rt.status, &o_rt);
+                let i_pinv = pinv.allocate(&w, &mut o_pinv);
+                check(&v, ("pinv", at), &pinv, i_pinv.status, &o_pinv);
+                uncertified += u64::from(i_rt.status == Status::MaxIterations);
+                if let Some(c) = clarabel.as_mut()
+                    && k % 2 == 0
+                    && scale < 1e5
+                {
+                    let i_cl = c.allocate(&w, &mut o_cl);
+                    check(&v, ("clarabel", at), c, i_cl.status, &o_cl);
+                    if i_cl.status != Status::Numerical && i_cl.status != Status::MaxIterations {
+                        let f_rt = rt.problem().objective(&o_rt.group_forces_n, &w);
+                        let f_cl = c.problem().objective(&o_cl.group_forces_n, &w);
+                        let gap = (f_rt - f_cl) / f_cl.abs().max(1e-300);
+                        worst_gap = worst_gap.max(gap);
+                        compared += 1;
+                        above += u64::from(gap > 1e-6 && f_rt - f_cl > 1e-12);
+                    }
+                }
+            }
+        }
+    }
+    // The generator makes mostly valid vehicles (the test is not idle).
+    assert!(
+        built as u64 >= 2 * count,
+        "{built} allocator sets of {count} vehicles"
+    );
+    eprintln!(
+        "{built} vehicle settings, {calls} calls: realtime MaxIterations {uncertified}; of \
+         {compared} compared with Clarabel, more than 1e-6 above it {above}, worst signed gap \
+         {worst_gap:e}"
+    );
+}
