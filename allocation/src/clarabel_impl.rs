@@ -9,6 +9,13 @@
 //! step (unused wedge rows become `0 <= 1`); a group without a servo has one row
 //! `-t <= 0` (its other coordinate has no column, so the optimum has it at zero).
 //!
+//! A call whose solve does not reach those tolerances (Clarabel's `InsufficientProgress`, a
+//! numerical error or its iteration cap) is solved again by a second solver holding the same
+//! problem without Clarabel's equilibration, whose status then stands: on an eight-group
+//! vehicle with an offset servo range (`tests/vehicles/octo_offset_range.toml`) a
+//! rate-limited call stopped at `InsufficientProgress` after 169 iterations with
+//! equilibration and solved in 12 without it, to `realtime`'s objective within 1e-11.
+//!
 //! **Weaknesses**: an interior-point method: 10-20 iterations of a sparse LDL factorization
 //! per call, tens of microseconds, and it allocates once per solve (inside Clarabel). Its
 //! stopping rule can leave active cones about 1e-3 N inside their limit, so an exact method
@@ -39,6 +46,9 @@ pub struct Clarabel {
     problem: ReferenceProblem,
     revision: u64,
     solver: DefaultSolver<f64>,
+    /// The same problem without Clarabel's equilibration, solved only when the first solver
+    /// does not reach its tolerances (see the module docs).
+    retry: DefaultSolver<f64>,
     rows: Vec<Rows>,
     /// First constraint row of each group.
     row_start: Vec<usize>,
@@ -69,6 +79,15 @@ fn backend(e: impl ToString) -> AllocError {
 }
 
 impl Clarabel {
+    /// Gives the retry solver this step's data (all of it: it runs seldom).
+    fn retry_data(&mut self) -> Result<(), AllocError> {
+        self.retry.update_P(&self.p_values).map_err(backend)?;
+        self.retry.update_q(&self.q).map_err(backend)?;
+        self.retry.update_b(&self.b).map_err(backend)?;
+        self.retry.update_A(&self.a_values).map_err(backend)?;
+        Ok(())
+    }
+
     fn update_step(&mut self, w: &[f64; 6]) -> Result<(), AllocError> {
         let p = &self.problem;
         if self.revision != p.revision {
@@ -198,22 +217,29 @@ impl Allocator for Clarabel {
             }
         }
         let q = vec![0.0; m];
-        let cs = DefaultSettingsBuilder::default()
-            .verbose(false)
-            .presolve_enable(false)
-            .input_sparse_dropzeros(false)
-            .tol_gap_abs(1e-10)
-            .tol_gap_rel(1e-10)
-            .tol_feas(1e-10)
-            .tol_ktratio(1e-8)
-            .max_iter(200)
-            .build()
-            .map_err(backend)?;
-        let solver = DefaultSolver::new(&pm, &q, &a, &b, &cones, cs).map_err(backend)?;
+        let settings = |equilibrate: bool| {
+            DefaultSettingsBuilder::default()
+                .verbose(false)
+                .presolve_enable(false)
+                .input_sparse_dropzeros(false)
+                .tol_gap_abs(1e-10)
+                .tol_gap_rel(1e-10)
+                .tol_feas(1e-10)
+                .tol_ktratio(1e-8)
+                .max_iter(200)
+                .equilibrate_enable(equilibrate)
+                .build()
+                .map_err(backend)
+        };
+        let solver =
+            DefaultSolver::new(&pm, &q, &a, &b, &cones, settings(true)?).map_err(backend)?;
+        let retry =
+            DefaultSolver::new(&pm, &q, &a, &b, &cones, settings(false)?).map_err(backend)?;
         Ok(Self {
             revision: problem.revision,
             problem,
             solver,
+            retry,
             rows,
             row_start,
             wedge_idx,
@@ -234,20 +260,33 @@ impl Allocator for Clarabel {
             Ok(active) => active,
             Err(info) => return info,
         };
+        let status_of = |s: SolverStatus| match s {
+            SolverStatus::Solved | SolverStatus::AlmostSolved => Status::Solved,
+            SolverStatus::MaxIterations | SolverStatus::MaxTime => Status::MaxIterations,
+            _ => Status::Numerical,
+        };
         let mut status = match self.update_step(wrench) {
             Ok(()) => {
                 self.solver.solve();
-                match self.solver.solution.status {
-                    SolverStatus::Solved | SolverStatus::AlmostSolved => Status::Solved,
-                    SolverStatus::MaxIterations | SolverStatus::MaxTime => Status::MaxIterations,
-                    _ => Status::Numerical,
-                }
+                status_of(self.solver.solution.status)
             }
             Err(_) => Status::Numerical,
         };
-        let iterations = self.solver.solution.iterations;
+        let mut iterations = self.solver.solution.iterations;
+        let mut used_retry = false;
+        if status != Status::Solved && self.retry_data().is_ok() {
+            self.retry.solve();
+            iterations += self.retry.solution.iterations;
+            status = status_of(self.retry.solution.status);
+            used_retry = true;
+        }
         if status != Status::Numerical {
-            self.y.copy_from_slice(&self.solver.solution.x);
+            let x = if used_retry {
+                &self.retry.solution.x
+            } else {
+                &self.solver.solution.x
+            };
+            self.y.copy_from_slice(x);
             if !self.y.iter().all(|v| v.is_finite()) {
                 status = Status::Numerical;
             }

@@ -1,14 +1,21 @@
 //! Other geometries from TOML: a fixed-tilt hexarotor (rays, no servos), a quadrotor with
 //! four tilting arms (tilt range narrower than a half turn: wedges), an eight-group tilt-rotor
-//! (range wider than a half turn: the half-turn inner approximation). Every strategy hovers
-//! them, stays feasible and within the tilt limits; `realtime` matches Clarabel.
+//! (range wider than a half turn: the half-turn inner approximation), centred and offset (its
+//! half turn's edges on a line at an arbitrary angle; a rate-limited call of it once stopped
+//! Clarabel, the reference, at `InsufficientProgress`). Every strategy hovers them, stays
+//! feasible and within the tilt limits; `realtime` matches Clarabel.
 
 mod common;
 
 use common::*;
 use omav_allocation::{Allocator, Status, Strategy};
 
-const VEHICLES: [&str; 3] = ["hexa_fixed_tilt", "quad_tilt_arms", "octo_tilt_rotor"];
+const VEHICLES: [&str; 4] = [
+    "hexa_fixed_tilt",
+    "quad_tilt_arms",
+    "octo_tilt_rotor",
+    "octo_offset_range",
+];
 
 #[test]
 fn every_strategy_hovers_every_vehicle() {
@@ -49,11 +56,11 @@ fn realtime_matches_clarabel_and_respects_tilt_limits() {
                 let i2 = cl.allocate(&w, &mut o2);
                 assert!(
                     matches!(i1.status, Status::Solved | Status::Saturated),
-                    "{name} {i1:?}"
+                    "{name} dt {dt} k {k} w {w:?} tilts {tilts:?} {i1:?}"
                 );
                 assert!(
                     matches!(i2.status, Status::Solved | Status::Saturated),
-                    "{name} {i2:?}"
+                    "{name} dt {dt} k {k} w {w:?} tilts {tilts:?} {i2:?}"
                 );
                 let f1 = rt.problem().objective(&o1.group_forces_n, &w);
                 let f2 = cl.problem().objective(&o2.group_forces_n, &w);
