@@ -532,56 +532,66 @@ fn lean_retract<const NG: usize, const NY: usize>(
     yt
 }
 
-/// The lean loop's Newton matrix for four or eight groups: [`Primal::assemble`]'s group-pair
-/// blocks with the same arithmetic in the same order (the lower triangle; `first[i]` is group
-/// `i`'s first variable, `vd` an arc's direction), the arc curvature `mu_i` on the diagonal,
-/// clamped at 0 when `clamp`.
+/// The lower triangle of the restricted Hessian `J^T (A^T W A + lambda I) J + diag(mu_arc)`
+/// into `m` (row-major, leading dimension `ld`), group pair by group pair from the Gram
+/// blocks `gram[i n + j] = A_i^T W A_j (+ lambda I on the diagonal)` (row-major 2 x 2), for
+/// the `n = count.len()` groups: group `i` has `count[i]` variables from `offset[i]` (a free
+/// group two, the unit vectors; an arc or a line one, along `dir(i)`; none at a corner or
+/// the apex), and `curv(i)` is an arc's multiplier `mu_i` (the Riemannian Hessian's term;
+/// `None` off the arcs), clamped at 0 when `clamp` (the fallback when it makes the system
+/// indefinite). The general loop ([`Primal::assemble`]) and the lean loop for four and eight
+/// groups both assemble with it, which their equal steps rest on.
 #[inline(always)]
-fn lean_pairs<const N: usize, const NG: usize>(
-    m: &mut [[f64; N]; N],
+fn assemble_pairs(
     gram: &[[f64; 4]],
-    (arc, first): (&[bool; NG], &[usize; NG]),
-    vd: &[[f64; 2]; N],
-    mu: &[f64; NG],
+    (count, offset): (&[usize], &[usize]),
+    dir: impl Fn(usize) -> [f64; 2],
+    curv: impl Fn(usize) -> Option<f64>,
+    (m, ld): (&mut [f64], usize),
     clamp: bool,
 ) {
-    // (The offsets are below N by construction; the clamps keep the indexing panic-free.)
-    let at = |a: usize| a.min(N - 1);
-    for i in 0..NG {
-        let oi = at(first[i]);
-        let di = vd[oi];
-        for j in 0..i + 1 {
-            let Some(g) = gram.get(i * NG + j) else {
-                return;
-            };
-            let oj = at(first[j]);
-            match (arc[i], arc[j]) {
-                (true, true) => {
-                    let dj = vd[oj];
+    let n = count.len().min(offset.len());
+    for i in 0..n {
+        let (mi, oi) = (count[i], offset[i]);
+        if mi == 0 {
+            continue;
+        }
+        let di = dir(i);
+        let Some(row_blocks) = gram.get(i * n..i * n + i + 1) else {
+            return;
+        };
+        for (j, g) in row_blocks.iter().enumerate() {
+            let (mj, oj) = (count[j], offset[j]);
+            // Straight-line per shape: a free group's columns are the unit vectors, so its
+            // entries are the block's own.
+            match (mi, mj) {
+                (1, 1) => {
+                    let dj = dir(j);
                     let u = [di[0] * g[0] + di[1] * g[2], di[0] * g[1] + di[1] * g[3]];
-                    m[oi][oj] = u[0] * dj[0] + u[1] * dj[1];
+                    m[oi * ld + oj] = u[0] * dj[0] + u[1] * dj[1];
                 }
-                (true, false) => {
-                    m[oi][oj] = di[0] * g[0] + di[1] * g[2];
-                    m[oi][at(oj + 1)] = di[0] * g[1] + di[1] * g[3];
+                (1, 2) => {
+                    m[oi * ld + oj] = di[0] * g[0] + di[1] * g[2];
+                    m[oi * ld + oj + 1] = di[0] * g[1] + di[1] * g[3];
                 }
-                (false, true) => {
-                    let dj = vd[oj];
-                    m[oi][oj] = g[0] * dj[0] + g[1] * dj[1];
-                    m[at(oi + 1)][oj] = g[2] * dj[0] + g[3] * dj[1];
+                (2, 1) => {
+                    let dj = dir(j);
+                    m[oi * ld + oj] = g[0] * dj[0] + g[1] * dj[1];
+                    m[(oi + 1) * ld + oj] = g[2] * dj[0] + g[3] * dj[1];
                 }
-                (false, false) => {
-                    m[oi][oj] = g[0];
-                    m[at(oi + 1)][oj] = g[2];
+                (2, 2) => {
+                    m[oi * ld + oj] = g[0];
+                    m[(oi + 1) * ld + oj] = g[2];
                     if j != i {
-                        m[oi][at(oj + 1)] = g[1];
+                        m[oi * ld + oj + 1] = g[1];
                     }
-                    m[at(oi + 1)][at(oj + 1)] = g[3];
+                    m[(oi + 1) * ld + oj + 1] = g[3];
                 }
+                _ => {}
             }
         }
-        if arc[i] {
-            m[oi][oi] += if clamp { mu[i].max(0.0) } else { mu[i] };
+        if let Some(mu) = curv(i) {
+            m[oi * ld + oi] += if clamp { mu.max(0.0) } else { mu };
         }
     }
 }
@@ -1021,8 +1031,9 @@ impl Primal {
         let mut prev_ratio = f64::INFINITY;
         // The current point was reached by an accepted Newton step.
         let mut after_step = false;
-        // The lean loop first while its conditions hold (six groups on discs, free or on
-        // their arcs); a change of modes it makes itself re-enters it at the new count.
+        // The lean loop first while its conditions hold (four, six or eight groups on discs or
+        // wedges, free or on their arcs); a change of modes it makes itself re-enters it at
+        // the new count.
         while matches!(NG, 4 | 6 | 8)
             && self.lean_enabled()
             && let Some(k) = self.lean_size::<NG>(p)
@@ -1620,11 +1631,8 @@ impl Primal {
         half + rounding
     }
 
-    /// Writes the lower triangle of the restricted Hessian `J^T (A^T W A + lambda I) J +
-    /// diag(mu_arc)` into `m` (row-major, leading dimension `ld`), group pair by group pair
-    /// from the Gram blocks `gram[i n + j] = A_i^T W A_j (+ lambda I on the diagonal)`
-    /// (row-major 2 x 2). The arc curvature is the multiplier `mu_i` (the Riemannian Hessian's
-    /// term), clamped at 0 when `clamp` (the fallback when it makes the system indefinite).
+    /// Writes the lower triangle of the restricted Hessian into `m` (row-major, leading
+    /// dimension `ld`) for the current modes: [`assemble_pairs`] with this run's variables.
     fn assemble<const NG: usize>(
         &self,
         n: usize,
@@ -1634,54 +1642,15 @@ impl Primal {
         clamp: bool,
     ) {
         let n = if NG > 0 { NG } else { n };
-        let (count, dirs, offset) = (
-            &self.var_count[..n],
-            &self.var_dirs[..n],
-            &self.var_offset[..n],
+        let (dirs, mode, mu) = (&self.var_dirs[..n], &self.mode[..n], &self.mu[..n]);
+        assemble_pairs(
+            gram,
+            (&self.var_count[..n], &self.var_offset[..n]),
+            |i| dirs[i][0],
+            |i| (mode[i] == PMode::Arc).then_some(mu[i]),
+            (m, ld),
+            clamp,
         );
-        let mode = &self.mode[..n];
-        let mu = &self.mu[..n];
-        for i in 0..n {
-            let (mi, oi) = (count[i], offset[i]);
-            if mi == 0 {
-                continue;
-            }
-            let di = dirs[i][0];
-            let row_blocks = &gram[i * n..i * n + i + 1];
-            for (j, g) in row_blocks.iter().enumerate() {
-                let (mj, oj) = (count[j], offset[j]);
-                // Straight-line per shape: a free group's columns are the unit vectors, so its
-                // entries are the block's own.
-                match (mi, mj) {
-                    (1, 1) => {
-                        let dj = dirs[j][0];
-                        let u = [di[0] * g[0] + di[1] * g[2], di[0] * g[1] + di[1] * g[3]];
-                        m[oi * ld + oj] = u[0] * dj[0] + u[1] * dj[1];
-                    }
-                    (1, 2) => {
-                        m[oi * ld + oj] = di[0] * g[0] + di[1] * g[2];
-                        m[oi * ld + oj + 1] = di[0] * g[1] + di[1] * g[3];
-                    }
-                    (2, 1) => {
-                        let dj = dirs[j][0];
-                        m[oi * ld + oj] = g[0] * dj[0] + g[1] * dj[1];
-                        m[(oi + 1) * ld + oj] = g[2] * dj[0] + g[3] * dj[1];
-                    }
-                    (2, 2) => {
-                        m[oi * ld + oj] = g[0];
-                        m[(oi + 1) * ld + oj] = g[2];
-                        if j != i {
-                            m[oi * ld + oj + 1] = g[1];
-                        }
-                        m[(oi + 1) * ld + oj + 1] = g[3];
-                    }
-                    _ => {}
-                }
-            }
-            if mode[i] == PMode::Arc {
-                m[oi * ld + oi] += if clamp { mu[i].max(0.0) } else { mu[i] };
-            }
-        }
     }
 
     /// The Newton step into `step` for exactly `N = k` variables (a compiled size each); the
@@ -1791,9 +1760,10 @@ impl Primal {
         (k <= KFIX).then_some(k)
     }
 
-    /// The primal method's loop for six groups whose sets are discs or wedges, each group free
-    /// or on its arc, at a compiled variable count `N` (six plus the free groups), every
-    /// array on the stack. It takes the general loop's steps with the same arithmetic in the
+    /// The primal method's loop for four, six or eight groups (`NG`, with `NY = 2 NG`
+    /// coordinates) whose sets are discs or wedges, each group free or on its arc, at a
+    /// compiled variable count `N` (the groups plus the free ones), every array on the
+    /// stack. It takes the general loop's steps with the same arithmetic in the
     /// same order (the same bits, so the same path to the step): Newton steps with the arcs'
     /// multipliers (clamped if indefinite), the releases before the restricted problem is
     /// solved (every wrong-sign arc from a decrement of 1e-4 of F, the steepest one early),
@@ -1934,7 +1904,15 @@ impl Primal {
                         m[u][u] += if clamp && curv < 0.0 { 0.0 } else { curv };
                     }
                 } else {
-                    lean_pairs(&mut m, gram, (&arc, &first), &vd, &mu, clamp);
+                    let count: [usize; NG] = core::array::from_fn(|i| if arc[i] { 1 } else { 2 });
+                    assemble_pairs(
+                        gram,
+                        (&count, &first),
+                        |i| vd[first[i].min(N - 1)],
+                        |i| arc[i].then_some(mu[i]),
+                        (m.as_flattened_mut(), N),
+                        clamp,
+                    );
                 }
                 if ldl_padded(&mut m) {
                     factored = true;
