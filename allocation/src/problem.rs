@@ -218,28 +218,31 @@ impl GroupSet {
                 if ph <= 0.0 && pl <= 0.0 && dot(v, self.c) >= 0.0 {
                     self.radial(v)
                 } else {
+                    // Past an edge and along it: onto that edge. Neither (the polar cone in
+                    // exact arithmetic, both `t <= 0`): the apex, which `edge` gives for
+                    // `t <= 0`, from the edge the point lies further along. That choice also
+                    // keeps a point on an edge's line whose inside test failed by rounding on
+                    // that edge: a half-turn wedge (a servo range wider than a half turn) has
+                    // both edges on one line, so `n . v <= 0` and `c . v < 0` can both hold for
+                    // a point on it, and the apex moved such a point by its whole length
+                    // (measured: 6 N on a random vehicle). One `edge` per side: the sweeps
+                    // inline this, and a third `edge` for the fallback (or a call) cost the
+                    // paper's vehicle's saturated calls 3.6% more instructions, this form 0.6%
+                    // (callgrind `saturated_calls 10000`).
                     let th = dot(v, self.d_hi);
-                    if ph > 0.0 && th > 0.0 {
-                        return self.edge(self.d_hi, th);
-                    }
                     let tl = dot(v, self.d_lo);
-                    if pl > 0.0 && tl > 0.0 {
-                        return self.edge(self.d_lo, tl);
+                    let hi = if ph > 0.0 && th > 0.0 {
+                        true
+                    } else if pl > 0.0 && tl > 0.0 {
+                        false
+                    } else {
+                        th >= tl
+                    };
+                    if hi {
+                        self.edge(self.d_hi, th)
+                    } else {
+                        self.edge(self.d_lo, tl)
                     }
-                    // Neither edge by those tests, yet along one: a point on an edge's line
-                    // whose inside test failed by rounding. A half-turn wedge (a servo range
-                    // wider than a half turn) has both edges on one line, so `n . v <= 0`
-                    // and `c . v < 0` can both hold for a point on it; the apex would move
-                    // such a point by its whole length (measured: 6 N on a random vehicle).
-                    // In exact arithmetic both `t` are <= 0 here (the polar cone: the apex).
-                    if th > 0.0 || tl > 0.0 {
-                        return if th >= tl {
-                            self.edge(self.d_hi, th)
-                        } else {
-                            self.edge(self.d_lo, tl)
-                        };
-                    }
-                    ([0.0, 0.0], Jacobian::Zero)
                 }
             }
         }
