@@ -11,10 +11,11 @@
 //!
 //! A call whose solve does not reach those tolerances (Clarabel's `InsufficientProgress`, a
 //! numerical error or its iteration cap) is solved again by a second solver holding the same
-//! problem without Clarabel's equilibration, whose status then stands: on an eight-group
-//! vehicle with an offset servo range (`tests/vehicles/octo_offset_range.toml`) a
-//! rate-limited call stopped at `InsufficientProgress` after 169 iterations with
-//! equilibration and solved in 12 without it, to `realtime`'s objective within 1e-11.
+//! problem without Clarabel's equilibration, whose solution is taken when it solves (else the
+//! first solve's result stands): on an eight-group vehicle with an offset servo range
+//! (`tests/vehicles/octo_offset_range.toml`) a rate-limited call stopped at
+//! `InsufficientProgress` after 169 iterations with equilibration and solved in 12 without
+//! it, to `realtime`'s objective within 1e-11.
 //!
 //! **Weaknesses**: an interior-point method: 10-20 iterations of a sparse LDL factorization
 //! per call, tens of microseconds, and it allocates once per solve (inside Clarabel). Its
@@ -277,8 +278,12 @@ impl Allocator for Clarabel {
         if status != Status::Solved && self.retry_data().is_ok() {
             self.retry.solve();
             iterations += self.retry.solution.iterations;
-            status = status_of(self.retry.solution.status);
-            used_retry = true;
+            // Taken when it solves; otherwise the first solve's status and point stand (an
+            // iterate at its cap is still the better start of the projection below).
+            if status_of(self.retry.solution.status) == Status::Solved {
+                status = Status::Solved;
+                used_retry = true;
+            }
         }
         if status != Status::Numerical {
             let x = if used_retry {
