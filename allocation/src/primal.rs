@@ -472,17 +472,10 @@ impl Block2 {
 fn block_move(set: &GroupSet, b: &Block2, y: [f64; 2], v: [f64; 2]) -> ([f64; 2], f64) {
     // A disc's projection without the derivative `GroupSet::project` also returns.
     let t = if set.kind == SetKind::Ray {
-        // `GroupSet::project`'s ray arm, here so that the sweeps' code for rays does not
-        // depend on the wedge arm's size (callgrind: 6% more instructions on the fixed-tilt
+        // `GroupSet::project`'s ray arm called here, so that the sweeps' code for rays does
+        // not depend on the wedge arm's size (callgrind: 6% more instructions on the fixed-tilt
         // hexarotor's saturated calls when that arm grew by a comparison).
-        let s = dot(v, set.c);
-        if s <= 0.0 {
-            [0.0, 0.0]
-        } else if s < set.r {
-            [set.c[0] * s, set.c[1] * s]
-        } else {
-            [set.c[0] * set.r, set.c[1] * set.r]
-        }
+        set.edge(set.c, dot(v, set.c)).0
     } else if set.kind != SetKind::Disc {
         set.project(v).0
     } else if dot(v, v) <= set.r * set.r {

@@ -193,8 +193,10 @@ impl GroupSet {
         }
     }
 
+    /// The point `t d` clamped to the segment `[0, r] d` (a ray or a wedge edge), with the
+    /// projection's derivative there.
     #[inline]
-    fn edge(&self, d: [f64; 2], t: f64) -> ([f64; 2], Jacobian) {
+    pub(crate) fn edge(&self, d: [f64; 2], t: f64) -> ([f64; 2], Jacobian) {
         if t <= 0.0 {
             ([0.0, 0.0], Jacobian::Zero)
         } else if t < self.r {
