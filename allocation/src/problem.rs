@@ -1493,9 +1493,8 @@ mod tests {
     /// (a servo range wider than a half turn, both edges on one line) whose bisector is at a
     /// random angle, points on the edge line up to a hair either side of it (1e-15 of their
     /// length, the rounding of a projection) move by at most 1e-12 N, never to the apex;
-    /// projecting twice moves
-    /// no further; a point in the polar region (none on a half turn) still goes to the apex
-    /// of a narrower wedge. With the apex fallback alone, a point on the line was moved by
+    /// projecting twice moves no further; a point in the polar region (none on a half turn)
+    /// still goes to the apex of a narrower wedge. With the apex fallback alone, a point on the line was moved by
     /// its whole length in about 2% of these cases (random vehicles measured a "violation"
     /// of 6 N and `realtime` ended up to 1e8 times worse than Clarabel).
     #[test]

@@ -25,7 +25,7 @@ mod common;
 
 use common::Lcg;
 use omav_allocation::{
-    AllocationOutput, Allocator, AllocatorSettings, Clarabel, Pinv, Realtime, Status,
+    AllocationOutput, Allocator, AllocatorSettings, Pinv, Realtime, Status, Strategy,
 };
 use omav_model::Vehicle;
 
@@ -117,11 +117,10 @@ fn random_vehicle(rng: &mut Lcg) -> Option<Vehicle> {
 fn speeds_ok(v: &Vehicle, speeds: &[f64]) -> bool {
     let limits = v.arms.iter().flat_map(|a| &a.rotors);
     speeds.len() == limits.clone().count()
-        && speeds.iter().zip(limits).all(|(&s, r)| {
-            s == 0.0
-                || (s >= r.speed_min_rad_s * (1.0 - 1e-12)
-                    && s <= r.speed_max_rad_s * (1.0 + 1e-12))
-        })
+        && speeds
+            .iter()
+            .zip(limits)
+            .all(|(&s, r)| s == 0.0 || (s >= r.speed_min_rad_s && s <= r.speed_max_rad_s))
 }
 
 /// One call's checks: a status other than `InvalidInput`, finite outputs, every group in its
@@ -183,7 +182,9 @@ fn every_strategy_stays_feasible_on_random_vehicles() {
                 continue;
             };
             let mut pinv = Pinv::new(&v, &settings).unwrap();
-            let mut clarabel = (dt == 0.0).then(|| Clarabel::new(&v, &settings).unwrap());
+            // The reference where this build has it (feature `clarabel`, on by default).
+            let mut clarabel = (dt == 0.0 && Strategy::Clarabel.available())
+                .then(|| Strategy::Clarabel.build(&v, &settings).unwrap());
             built += 1;
             let (mut o_rt, mut o_pinv, mut o_cl) =
                 (rt.new_output(), pinv.new_output(), rt.new_output());
