@@ -9,11 +9,14 @@
 //! rotor at zero or within its speed limits.
 //!
 //! It also reports how often `realtime` returns `MaxIterations` and how far its objective
-//! ends above Clarabel's: not asserted, since the work budget that bounds every call's time
-//! was sized on the paper's vehicle and these vehicles are far harder (the README gives the
-//! figures). 160 vehicles by default (a few seconds; vehicle 144 is one the projection
-//! fault put outside its set); `OMAV_RANDOM_VEHICLES=400 cargo test
-//! --release -p omav-allocation --test random_vehicles -- --nocapture` runs more.
+//! ends above Clarabel's: not asserted at the default work budget, which bounds every call's
+//! time and was sized on the paper's vehicle, while these vehicles are far harder (the README
+//! gives the figures). A second test asserts that those misses are the budget's: with
+//! `CERTIFYING_BUDGET` units every call below the extreme wrenches certifies and none ends
+//! above Clarabel. 160 vehicles by default (a few seconds; vehicle 144 is one the projection
+//! fault put outside its set); `OMAV_RANDOM_VEHICLES=1000 cargo test --release -p
+//! omav-allocation --test random_vehicles -- --nocapture` runs more, and `OMAV_WORK_BUDGET=N`
+//! runs the first test at `N` units.
 //!
 //! It found the projection onto a half-turn wedge (a servo range wider than a half turn)
 //! sending a point on its edge line to zero force when rounding failed both its tests
@@ -156,16 +159,36 @@ fn check(
     );
 }
 
-#[test]
-#[allow(clippy::print_stderr)] // reports the optimality figures it does not assert
-fn every_strategy_stays_feasible_on_random_vehicles() {
-    let count: u64 = std::env::var("OMAV_RANDOM_VEHICLES")
+/// What one pass over the random vehicles counted.
+#[derive(Debug, Default)]
+struct Tally {
+    /// Allocator settings built (vehicle and `dt`).
+    built: u64,
+    calls: u64,
+    /// `realtime` calls that returned `MaxIterations`: all, and those at wrenches of 1e150.
+    uncertified: u64,
+    uncertified_extreme: u64,
+    /// Calls compared with Clarabel, those more than 1e-6 above it, the largest signed gap.
+    compared: u64,
+    above: u64,
+    worst_gap: f64,
+}
+
+/// The test's vehicle count: `OMAV_RANDOM_VEHICLES`, 160 by default.
+fn vehicle_count() -> u64 {
+    std::env::var("OMAV_RANDOM_VEHICLES")
         .ok()
         .and_then(|s| s.parse().ok())
-        .unwrap_or(160);
-    let (mut built, mut calls, mut uncertified, mut above) = (0, 0u64, 0u64, 0u64);
-    let mut compared = 0u64;
-    let mut worst_gap = f64::NEG_INFINITY;
+        .unwrap_or(160)
+}
+
+/// Runs `count` random vehicles (three `dt` each, 300 calls a setting) through `pinv`,
+/// `realtime` at `work_budget` and, where it runs, Clarabel, checking every call (`check`).
+fn run(count: u64, work_budget: u32) -> Tally {
+    let mut t = Tally {
+        worst_gap: f64::NEG_INFINITY,
+        ..Tally::default()
+    };
     for seed in 0..count {
         let mut rng = Lcg(seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ 0x0a11_0ca7e);
         let Some(v) = random_vehicle(&mut rng) else {
@@ -174,6 +197,7 @@ fn every_strategy_stays_feasible_on_random_vehicles() {
         for dt in [0.0, v.control_period_s(), 0.1] {
             let settings = AllocatorSettings {
                 dt_s: dt,
+                work_budget,
                 ..AllocatorSettings::default()
             };
             // A vehicle whose allocation matrix lacks rank is refused by every strategy.
@@ -185,7 +209,7 @@ fn every_strategy_stays_feasible_on_random_vehicles() {
             // The reference where this build has it (feature `clarabel`, on by default).
             let mut clarabel = (dt == 0.0 && Strategy::Clarabel.available())
                 .then(|| Strategy::Clarabel.build(&v, &settings).unwrap());
-            built += 1;
+            t.built += 1;
             let (mut o_rt, mut o_pinv, mut o_cl) =
                 (rt.new_output(), pinv.new_output(), rt.new_output());
             for k in 0..300 {
@@ -209,13 +233,16 @@ fn every_strategy_stays_feasible_on_random_vehicles() {
                         }
                     }
                 }
-                calls += 1;
+                t.calls += 1;
                 let at = (seed, dt, k);
                 let i_rt = rt.allocate(&w, &mut o_rt);
                 check(&v, ("realtime", at), &rt, i_rt.status, &o_rt);
                 let i_pinv = pinv.allocate(&w, &mut o_pinv);
                 check(&v, ("pinv", at), &pinv, i_pinv.status, &o_pinv);
-                uncertified += u64::from(i_rt.status == Status::MaxIterations);
+                if i_rt.status == Status::MaxIterations {
+                    t.uncertified += 1;
+                    t.uncertified_extreme += u64::from(scale > 1e100);
+                }
                 if let Some(c) = clarabel.as_mut()
                     && k % 2 == 0
                     && scale < 1e5
@@ -226,22 +253,56 @@ fn every_strategy_stays_feasible_on_random_vehicles() {
                         let f_rt = rt.problem().objective(&o_rt.group_forces_n, &w);
                         let f_cl = c.problem().objective(&o_cl.group_forces_n, &w);
                         let gap = (f_rt - f_cl) / f_cl.abs().max(1e-300);
-                        worst_gap = worst_gap.max(gap);
-                        compared += 1;
-                        above += u64::from(gap > 1e-6 && f_rt - f_cl > 1e-12);
+                        t.worst_gap = t.worst_gap.max(gap);
+                        t.compared += 1;
+                        t.above += u64::from(gap > 1e-6 && f_rt - f_cl > 1e-12);
                     }
                 }
             }
         }
     }
+    t
+}
+
+#[test]
+#[allow(clippy::print_stderr)] // reports the optimality figures it does not assert
+fn every_strategy_stays_feasible_on_random_vehicles() {
+    let count = vehicle_count();
+    // `realtime`'s work budget (0, the default: the allocator's own for the group count).
+    let work_budget: u32 = std::env::var("OMAV_WORK_BUDGET")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(0);
+    let t = run(count, work_budget);
     // The generator makes mostly valid vehicles (the test is not idle).
     assert!(
-        built as u64 >= 2 * count,
-        "{built} allocator sets of {count} vehicles"
+        t.built >= 2 * count,
+        "{} allocator sets of {count} vehicles",
+        t.built
     );
     eprintln!(
-        "{built} vehicle settings, {calls} calls: realtime MaxIterations {uncertified}; of \
-         {compared} compared with Clarabel, more than 1e-6 above it {above}, worst signed gap \
-         {worst_gap:e}"
+        "work budget {work_budget} (0: the default), {} vehicle settings, {} calls: realtime \
+         MaxIterations {} ({} at wrenches of 1e150); of {} compared with Clarabel, more than \
+         1e-6 above it {}, worst signed gap {:e}",
+        t.built, t.calls, t.uncertified, t.uncertified_extreme, t.compared, t.above, t.worst_gap
     );
 }
+
+/// The misses at the default budget are the budget's: with `CERTIFYING_BUDGET` units a call,
+/// every call below the extreme wrenches certifies, so none ends above Clarabel. At wrenches
+/// of 1e150, `F` is about 1e300 and its rounding (1e-16 of it) hides every decrease the
+/// wrench error can make (about `|w| f_max`), so no budget certifies those; they stay
+/// feasible and finite (`check`).
+#[test]
+fn with_a_larger_budget_every_call_below_the_extreme_wrenches_certifies() {
+    let count = vehicle_count();
+    let t = run(count, CERTIFYING_BUDGET);
+    assert!(t.built >= 2 * count && t.compared > 0, "{t:?}");
+    assert_eq!(t.uncertified, t.uncertified_extreme, "{t:?}");
+    assert_eq!(t.above, 0, "{t:?}");
+}
+
+/// A work budget that certifies every call of 1,000 random vehicles below the extreme
+/// wrenches (measured: 1,500 units left 4 uncertified, 3,000 none; the default, `max(720,
+/// 150 n - 180)`, 262, of which 37 ended more than 1e-6 above Clarabel).
+const CERTIFYING_BUDGET: u32 = 3000;

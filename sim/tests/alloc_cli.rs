@@ -149,6 +149,40 @@ fn alloc_rejects_unknown_strategy() {
     assert!(!ok);
 }
 
+/// `--work-budget` sets `realtime`'s budget for the run, which the report and its bound use
+/// (0 keeps the allocator's own).
+#[test]
+fn bench_takes_a_work_budget() {
+    let bench = |budget: &str| {
+        let (out, ok) = omav(
+            &[
+                "bench",
+                "--json",
+                "--solves",
+                "300",
+                "--reference-solves",
+                "30",
+                "--gap-samples",
+                "10",
+                "--work-budget",
+                budget,
+            ],
+            "",
+        );
+        assert!(ok, "{out}");
+        let v: serde_json::Value = serde_json::from_str(out.trim()).expect("JSON");
+        let rows = v["strategies"].as_array().expect("strategies").clone();
+        rows.into_iter().find(|r| r["name"] == "realtime").unwrap()
+    };
+    let rt = bench("1500");
+    assert_eq!(rt["work_budget"].as_u64(), Some(1500), "{rt}");
+    let bound = rt["budget_bound_us"].as_f64().expect("budget_bound_us");
+    assert!(bound > 0.0 && bound.is_finite(), "{rt}");
+    assert_eq!(bench("0")["work_budget"].as_u64(), Some(720));
+    let (_, ok) = omav(&["bench", "--work-budget", "many"], "");
+    assert!(!ok);
+}
+
 #[test]
 fn bench_json_has_the_contract_fields() {
     let (out, ok) = omav(

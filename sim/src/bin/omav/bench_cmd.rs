@@ -32,6 +32,12 @@ pub struct BenchArgs {
     /// Vehicle description in TOML (default: the embedded paper vehicle).
     #[arg(long)]
     config: Option<PathBuf>,
+    /// `realtime`'s work budget per call, units (`AllocatorSettings::work_budget`; 0, the
+    /// default, for the allocator's own, `max(720, 150 n - 180)` for `n` groups): a larger
+    /// budget certifies more hard calls of other vehicles and raises the bound on one call's
+    /// time, which this run reports (`worst_case_bound_us`).
+    #[arg(long, default_value_t = 0)]
+    work_budget: u32,
 }
 
 /// One strategy's row of the report (the JSON contract of DESIGN.md, plus `solves`).
@@ -117,7 +123,11 @@ const PHASE_MIN_SAMPLES: usize = 100;
 /// over its steps (the calls where it took steps; the slowest 1% dropped); per phase the
 /// setting with the larger cost at the cap among those with enough samples; and the bounds
 /// from the caps and from the work budget.
-fn phase_costs(v: &Vehicle, seqs: &[Sequence]) -> Result<(Bounds, Vec<PhaseCost>)> {
+fn phase_costs(
+    v: &Vehicle,
+    base: &AllocatorSettings,
+    seqs: &[Sequence],
+) -> Result<(Bounds, Vec<PhaseCost>)> {
     let wrenches = &seqs.last().context("no sequences")?.wrenches;
     let calls = wrenches.len().min(PHASE_CALLS);
     // Per phase: the kept row and whether it had enough samples.
@@ -125,7 +135,7 @@ fn phase_costs(v: &Vehicle, seqs: &[Sequence]) -> Result<(Bounds, Vec<PhaseCost>
     for dt in [0.0, v.control_period_s()] {
         let settings = AllocatorSettings {
             dt_s: dt,
-            ..AllocatorSettings::default()
+            ..base.clone()
         };
         let mut rts = Phase::ALL
             .iter()
@@ -204,7 +214,7 @@ fn phase_costs(v: &Vehicle, seqs: &[Sequence]) -> Result<(Bounds, Vec<PhaseCost>
         .map(|c| f64::from(c.runs) * c.us_per_run + f64::from(c.cap) * c.us_per_step)
         .sum();
     let fixed: f64 = costs.iter().map(|c| f64::from(c.runs) * c.us_per_run).sum();
-    let budget = Realtime::new(v, &AllocatorSettings::default())?.work_budget();
+    let budget = Realtime::new(v, base)?.work_budget();
     let bounds = Bounds {
         caps,
         budget: fixed + budget_spent(&costs, budget),
@@ -310,7 +320,7 @@ fn percentile(sorted: &[f64], q: f64) -> f64 {
 /// Runs one strategy over the sequences: `solves` calls in all.
 pub fn bench_strategy(
     v: &Vehicle,
-    strategy: Strategy,
+    (strategy, base): (Strategy, &AllocatorSettings),
     seqs: &[Sequence],
     solves: usize,
     gap_samples: usize,
@@ -329,7 +339,7 @@ pub fn bench_strategy(
     for seq in seqs {
         let settings = AllocatorSettings {
             dt_s: seq.dt_s,
-            ..AllocatorSettings::default()
+            ..base.clone()
         };
         let mut reference = Strategy::Clarabel.build(v, &settings)?;
         let mut ref_out = reference.new_output();
@@ -392,9 +402,9 @@ pub fn bench_strategy(
             }
         }
     }
-    let (worst_case_us, worst_case_iterations) = replay(v, strategy, &hardest)?;
+    let (worst_case_us, worst_case_iterations) = replay(v, (strategy, base), &hardest)?;
     let (bounds, phases) = if strategy == Strategy::Realtime {
-        let (b, p) = phase_costs(v, seqs)?;
+        let (b, p) = phase_costs(v, base, seqs)?;
         (Some(b), p)
     } else {
         (None, Vec::new())
@@ -431,12 +441,16 @@ pub fn bench_strategy(
 
 /// Reruns each hard call `REPLAY_RUNS` times on a fresh allocator reset to its previous
 /// tilts; returns the slowest median, us, and that call's iterations.
-fn replay(v: &Vehicle, strategy: Strategy, hardest: &[Hard]) -> Result<(f64, u32)> {
+fn replay(
+    v: &Vehicle,
+    (strategy, base): (Strategy, &AllocatorSettings),
+    hardest: &[Hard],
+) -> Result<(f64, u32)> {
     let mut worst = (0.0, 0);
     for h in hardest {
         let settings = AllocatorSettings {
             dt_s: h.dt_s,
-            ..AllocatorSettings::default()
+            ..base.clone()
         };
         let mut alloc = strategy.build(v, &settings)?;
         let mut out = alloc.new_output();
@@ -462,6 +476,10 @@ pub fn run(args: &BenchArgs) -> Result<ExitCode> {
     let v = crate::load_vehicle(args.config.as_ref())?;
     let len = (args.solves.max(args.reference_solves) / 3).max(1);
     let seqs = sequences(&v, len);
+    let base = AllocatorSettings {
+        work_budget: args.work_budget,
+        ..AllocatorSettings::default()
+    };
     let mut rows = Vec::new();
     for s in Strategy::ALL {
         if !s.available() {
@@ -471,7 +489,7 @@ pub fn run(args: &BenchArgs) -> Result<ExitCode> {
             Strategy::Clarabel | Strategy::Osqp => args.reference_solves,
             _ => args.solves,
         };
-        rows.push(bench_strategy(&v, s, &seqs, n, args.gap_samples)?);
+        rows.push(bench_strategy(&v, (s, &base), &seqs, n, args.gap_samples)?);
     }
     let reference = rows
         .iter()
