@@ -313,6 +313,10 @@
 //! random vehicles (`tests/random_vehicles.rs`: odd tilt axes, offset servo ranges, wrench
 //! weights over six decades) about 3e-4 of calls return [`Status::MaxIterations`] and some
 //! end far above Clarabel's objective (the README gives the figures); they stay feasible.
+//! Those misses are the budget's: with [`AllocatorSettings::work_budget`] at 3,000 units every
+//! call certifies there but those at wrenches of 1e150 N, where `F` is about 1e300 and its
+//! rounding (1e-16 of it) hides every decrease the wrench error can make, so no budget
+//! certifies them (a test asserts both).
 //!
 //! ## Tilts, idle speed, priorities, faults
 //! - Tilts are continuous: `a = a_prev + atan2(sin(a - a_prev), cos(a - a_prev))` never jumps
@@ -512,7 +516,10 @@ pub struct AllocatorSettings {
     /// `realtime`: one call's work budget, in work units (a tenth of a primal step's mean
     /// cost, see [`Realtime::work_budget`]); 0 (the default) for `max(720, 150 n - 180)` with
     /// `n` groups (about 42 us on the paper's vehicle). A smaller budget bounds a call's time
-    /// tighter and returns [`Status::MaxIterations`] more often.
+    /// tighter and returns [`Status::MaxIterations`] more often; a larger one certifies more
+    /// hard calls of vehicles unlike the paper's (on 1,000 random vehicles, 3,000 units
+    /// certify every call below wrenches of 1e150 N, `tests/random_vehicles.rs`), up to the
+    /// bound the phases' caps set (`omav bench --work-budget N` reports both bounds).
     pub work_budget: u32,
 }
 
