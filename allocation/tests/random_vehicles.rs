@@ -304,5 +304,6 @@ fn with_a_larger_budget_every_call_below_the_extreme_wrenches_certifies() {
 
 /// A work budget that certifies every call of 1,000 random vehicles below the extreme
 /// wrenches (measured: 1,500 units left 4 uncertified, 3,000 none; the default, `max(720,
-/// 150 n - 180)`, 262, of which 37 ended more than 1e-6 above Clarabel).
+/// 150 n - 180)`, 262, and 37 of the calls compared with Clarabel ended more than 1e-6 above
+/// it; with no limit, no call below those wrenches used more than 1,711 units).
 const CERTIFYING_BUDGET: u32 = 3000;

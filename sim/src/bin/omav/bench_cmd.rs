@@ -320,7 +320,8 @@ fn percentile(sorted: &[f64], q: f64) -> f64 {
 /// Runs one strategy over the sequences: `solves` calls in all.
 pub fn bench_strategy(
     v: &Vehicle,
-    (strategy, base): (Strategy, &AllocatorSettings),
+    strategy: Strategy,
+    base: &AllocatorSettings,
     seqs: &[Sequence],
     solves: usize,
     gap_samples: usize,
@@ -402,7 +403,7 @@ pub fn bench_strategy(
             }
         }
     }
-    let (worst_case_us, worst_case_iterations) = replay(v, (strategy, base), &hardest)?;
+    let (worst_case_us, worst_case_iterations) = replay(v, strategy, base, &hardest)?;
     let (bounds, phases) = if strategy == Strategy::Realtime {
         let (b, p) = phase_costs(v, base, seqs)?;
         (Some(b), p)
@@ -443,7 +444,8 @@ pub fn bench_strategy(
 /// tilts; returns the slowest median, us, and that call's iterations.
 fn replay(
     v: &Vehicle,
-    (strategy, base): (Strategy, &AllocatorSettings),
+    strategy: Strategy,
+    base: &AllocatorSettings,
     hardest: &[Hard],
 ) -> Result<(f64, u32)> {
     let mut worst = (0.0, 0);
@@ -489,7 +491,7 @@ pub fn run(args: &BenchArgs) -> Result<ExitCode> {
             Strategy::Clarabel | Strategy::Osqp => args.reference_solves,
             _ => args.solves,
         };
-        rows.push(bench_strategy(&v, (s, &base), &seqs, n, args.gap_samples)?);
+        rows.push(bench_strategy(&v, s, &base, &seqs, n, args.gap_samples)?);
     }
     let reference = rows
         .iter()
