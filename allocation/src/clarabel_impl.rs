@@ -15,12 +15,20 @@
 //! first solve's result stands): on an eight-group vehicle with an offset servo range
 //! (`tests/vehicles/octo_offset_range.toml`) a rate-limited call stopped at
 //! `InsufficientProgress` after 169 iterations with equilibration and solved in 12 without
-//! it, to `realtime`'s objective within 1e-11.
+//! it, to `realtime`'s objective within 1e-11. A solve that meets only Clarabel's reduced
+//! tolerances (`AlmostSolved`, a gap of 5e-5 relative to the objective above, which omits the
+//! constant `w^T W w / 2` and so can dwarf the reference objective where the wrench is
+//! attainable) is retried too: the retry's point is taken when it solves to the full
+//! tolerances, or, both at reduced accuracy, when its projected point has the lower reference
+//! objective. On a random vehicle's hover (`tests/vehicles/random_783.toml`) the first solve
+//! stopped 29% above the optimum `realtime` certifies and the retry ends 1.5e-5 above it.
 //!
 //! **Weaknesses**: an interior-point method: 10-20 iterations of a sparse LDL factorization
 //! per call, tens of microseconds, and it allocates once per solve (inside Clarabel). Its
 //! stopping rule can leave active cones about 1e-3 N inside their limit, so an exact method
-//! may beat its objective by about 1e-4 relative. The output is projected onto the sets to
+//! may beat its objective by about 1e-4 relative; and its gap tolerance is relative to the
+//! shifted objective, so where the reference objective rests on the regularization an exact
+//! method can beat it by far more (on 1,000 random vehicles, by up to 0.67 of it). The output is projected onto the sets to
 //! remove the last rounding-level infeasibility.
 
 use crate::problem::ReferenceProblem;
@@ -61,6 +69,8 @@ pub struct Clarabel {
     a_values: Vec<f64>,
     b: Vec<f64>,
     y: Vec<f64>,
+    /// The retry's point, projected, when both solves stop at reduced accuracy.
+    y_retry: Vec<f64>,
 }
 
 impl core::fmt::Debug for Clarabel {
@@ -122,6 +132,22 @@ impl Clarabel {
             self.solver.update_A(&self.a_values).map_err(backend)?;
         }
         Ok(())
+    }
+
+    /// Both solves stopped at reduced accuracy: whether the retry's point, projected onto the
+    /// sets, has the lower reference objective than the first's (both finite).
+    fn retry_is_better(&mut self, wrench: &[f64; 6]) -> bool {
+        let (first, retry) = (&self.solver.solution.x, &self.retry.solution.x);
+        if first.len() != self.y.len() || retry.len() != self.y_retry.len() {
+            return false;
+        }
+        self.y.copy_from_slice(first);
+        self.y_retry.copy_from_slice(retry);
+        self.problem.project_all(&mut self.y);
+        self.problem.project_all(&mut self.y_retry);
+        let f_first = self.problem.objective_solver(&self.y, wrench);
+        let f_retry = self.problem.objective_solver(&self.y_retry, wrench);
+        f_retry < f_first || (f_retry.is_finite() && !f_first.is_finite())
     }
 }
 
@@ -249,6 +275,7 @@ impl Allocator for Clarabel {
             a_values,
             b,
             y: vec![0.0; m],
+            y_retry: vec![0.0; m],
         })
     }
 
@@ -275,14 +302,23 @@ impl Allocator for Clarabel {
         };
         let mut iterations = self.solver.solution.iterations;
         let mut used_retry = false;
-        if status != Status::Solved && self.retry_data().is_ok() {
+        // Clarabel's `AlmostSolved` met only its reduced tolerances (5e-5 relative): retried too.
+        let reduced = self.solver.solution.status == SolverStatus::AlmostSolved;
+        if (status != Status::Solved || reduced) && self.retry_data().is_ok() {
             self.retry.solve();
             iterations += self.retry.solution.iterations;
-            // Taken when it solves; otherwise the first solve's status and point stand (an
-            // iterate at its cap is still the better start of the projection below).
-            if status_of(self.retry.solution.status) == Status::Solved {
+            // Taken when it solves to the full tolerances, or solves where the first did not,
+            // or, both at reduced accuracy, when its point (projected) has the lower
+            // objective; otherwise the first solve's status and point stand (an iterate at its
+            // cap is still the better start of the projection below).
+            let retry = self.retry.solution.status;
+            used_retry = match status_of(retry) {
+                Status::Solved if retry == SolverStatus::Solved || status != Status::Solved => true,
+                Status::Solved => self.retry_is_better(wrench),
+                _ => false,
+            };
+            if used_retry {
                 status = Status::Solved;
-                used_retry = true;
             }
         }
         if status != Status::Numerical {

@@ -28,7 +28,7 @@ mod common;
 
 use common::Lcg;
 use omav_allocation::{
-    AllocationOutput, Allocator, AllocatorSettings, Pinv, Realtime, Status, Strategy,
+    AllocationOutput, Allocator, AllocatorSettings, Certificate, Pinv, Realtime, Status, Strategy,
 };
 use omav_model::Vehicle;
 
@@ -172,6 +172,8 @@ struct Tally {
     compared: u64,
     above: u64,
     worst_gap: f64,
+    /// The most Clarabel's objective ends above a call `realtime` certified, relative.
+    reference_excess: f64,
 }
 
 /// The test's vehicle count: `OMAV_RANDOM_VEHICLES`, 160 by default.
@@ -254,6 +256,9 @@ fn run(count: u64, work_budget: u32) -> Tally {
                         let f_cl = c.problem().objective(&o_cl.group_forces_n, &w);
                         let gap = (f_rt - f_cl) / f_cl.abs().max(1e-300);
                         t.worst_gap = t.worst_gap.max(gap);
+                        if i_rt.status != Status::MaxIterations {
+                            t.reference_excess = t.reference_excess.max(-gap);
+                        }
                         t.compared += 1;
                         t.above += u64::from(gap > 1e-6 && f_rt - f_cl > 1e-12);
                     }
@@ -283,8 +288,16 @@ fn every_strategy_stays_feasible_on_random_vehicles() {
     eprintln!(
         "work budget {work_budget} (0: the default), {} vehicle settings, {} calls: realtime \
          MaxIterations {} ({} at wrenches of 1e150); of {} compared with Clarabel, more than \
-         1e-6 above it {}, worst signed gap {:e}",
-        t.built, t.calls, t.uncertified, t.uncertified_extreme, t.compared, t.above, t.worst_gap
+         1e-6 above it {}, worst signed gap {:e}; Clarabel at most {:e} above a certified \
+         call",
+        t.built,
+        t.calls,
+        t.uncertified,
+        t.uncertified_extreme,
+        t.compared,
+        t.above,
+        t.worst_gap,
+        t.reference_excess
     );
 }
 
@@ -307,3 +320,35 @@ fn with_a_larger_budget_every_call_below_the_extreme_wrenches_certifies() {
 /// 150 n - 180)`, 262, and 37 of the calls compared with Clarabel ended more than 1e-6 above
 /// it; with no limit, no call below those wrenches used more than 1,711 units).
 const CERTIFYING_BUDGET: u32 = 3000;
+
+/// Clarabel, the reference, must not stop at its reduced tolerances: on random vehicle 783's
+/// hover its first solve ends `AlmostSolved` 29% above the optimum `realtime` certifies
+/// (8.05e-4 against 6.24e-4; Clarabel's tolerances are relative to its shifted objective,
+/// about -3.4e3 here), and the retry without equilibration solves it to 1.5e-5 of it.
+#[test]
+fn clarabel_retries_a_stop_at_reduced_accuracy() {
+    if !Strategy::Clarabel.available() {
+        return;
+    }
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/tests/vehicles/random_783.toml"
+    );
+    let v = Vehicle::from_toml_str(&std::fs::read_to_string(path).unwrap()).unwrap();
+    let settings = AllocatorSettings::default();
+    let mut rt = Realtime::new(&v, &settings).unwrap();
+    let mut clarabel = Strategy::Clarabel.build(&v, &settings).unwrap();
+    let (mut o_rt, mut o_cl) = (rt.new_output(), clarabel.new_output());
+    let mut w = [0.0; 6];
+    w[2] = v.weight_n();
+    let i_rt = rt.allocate(&w, &mut o_rt);
+    assert_eq!(i_rt.certificate, Certificate::DualGap, "{i_rt:?}");
+    let i_cl = clarabel.allocate(&w, &mut o_cl);
+    assert_ne!(i_cl.status, Status::MaxIterations, "{i_cl:?}");
+    let f_rt = rt.problem().objective(&o_rt.group_forces_n, &w);
+    let f_cl = clarabel.problem().objective(&o_cl.group_forces_n, &w);
+    assert!(
+        (f_cl - f_rt).abs() <= 1e-4 * f_rt,
+        "Clarabel {f_cl:e}, realtime (certified) {f_rt:e}"
+    );
+}
