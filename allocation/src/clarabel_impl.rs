@@ -28,8 +28,13 @@
 //! stopping rule can leave active cones about 1e-3 N inside their limit, so an exact method
 //! may beat its objective by about 1e-4 relative; and its gap tolerance is relative to the
 //! shifted objective, so where the reference objective rests on the regularization an exact
-//! method can beat it by far more (on 1,000 random vehicles, by up to 0.67 of it). The output is projected onto the sets to
-//! remove the last rounding-level infeasibility.
+//! method can beat it by far more (on 1,000 random vehicles, by up to 0.67 of Clarabel's
+//! objective). The output is projected onto the sets to remove the last rounding-level
+//! infeasibility. Carrying the objective's constant on a variable fixed at 1 would make the
+//! tolerance relative to F itself (on `tests/vehicles/random_783.toml`'s hover: 4.2e-7 of the
+//! certified optimum, against 1.5e-5; on the random vehicles at most 0.43), but it costs
+//! Clarabel 13% more iterations on the bench's saturated calls (9.44 -> 10.64 a call), a
+//! slower reference for every ratio measured against it; not done.
 
 use crate::problem::ReferenceProblem;
 use crate::{AllocError, AllocationInfo, AllocationOutput, Allocator, AllocatorSettings, Status};

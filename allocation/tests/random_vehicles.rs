@@ -172,7 +172,8 @@ struct Tally {
     compared: u64,
     above: u64,
     worst_gap: f64,
-    /// The most Clarabel's objective ends above a call `realtime` certified, relative.
+    /// The most Clarabel's objective ends above a call `realtime` certified, relative to
+    /// Clarabel's.
     reference_excess: f64,
 }
 
@@ -349,6 +350,6 @@ fn clarabel_retries_a_stop_at_reduced_accuracy() {
     let f_cl = clarabel.problem().objective(&o_cl.group_forces_n, &w);
     assert!(
         (f_cl - f_rt).abs() <= 1e-4 * f_rt,
-        "Clarabel {f_cl:e}, realtime (certified) {f_rt:e}"
+        "Clarabel {f_cl:e} ({i_cl:?}), realtime (certified) {f_rt:e}"
     );
 }
