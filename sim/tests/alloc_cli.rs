@@ -149,8 +149,8 @@ fn alloc_rejects_unknown_strategy() {
     assert!(!ok);
 }
 
-/// `--work-budget` sets `realtime`'s budget for the run, which the report and its bound use
-/// (0 keeps the allocator's own).
+/// `--work-budget` sets `realtime`'s budget for the run, which the timed calls, the report
+/// and its bound use (0 keeps the allocator's own).
 #[test]
 fn bench_takes_a_work_budget() {
     let bench = |budget: &str| {
@@ -179,6 +179,14 @@ fn bench_takes_a_work_budget() {
     let bound = rt["budget_bound_us"].as_f64().expect("budget_bound_us");
     assert!(bound > 0.0 && bound.is_finite(), "{rt}");
     assert_eq!(bench("0")["work_budget"].as_u64(), Some(720));
+    // The budget reaches the allocator the run times, not only the report: one unit affords
+    // no step, so every call of the saturated sequence that needs one is stopped.
+    let starved = bench("1");
+    let capped = starved["budget_capped_calls"]
+        .as_u64()
+        .expect("budget_capped_calls");
+    assert!(capped > 0, "{starved}");
+    assert_eq!(rt["budget_capped_calls"].as_u64(), Some(0), "{rt}");
     let (_, ok) = omav(&["bench", "--work-budget", "many"], "");
     assert!(!ok);
 }
