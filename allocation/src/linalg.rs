@@ -168,6 +168,22 @@ pub fn cholesky_solve_in_place(l: &[f64], m: usize, b: &mut [f64]) {
     }
 }
 
+/// The largest size at which [`ldl_padded`] and [`ldl_padded_solve`] run one instance per
+/// column and row (the interior point's 16 coordinates for eight groups); a larger `N` runs
+/// the same operations as loops over the columns and rows.
+pub const LDL_PADDED_MAX: usize = 16;
+
+/// Expands the macro `$body!(j)` for every literal `j` listed that is below `N`, in the
+/// order listed: each `j` a literal, so that the loops of an inlined function called with it
+/// have fixed trip counts, which the compiler unrolls (a loop over `j` itself makes the inner
+/// trip counts depend on it, and at these sizes LLVM then leaves the loops rolled). The
+/// listed indices must cover every size used ([`LDL_PADDED_MAX`]).
+macro_rules! each_index {
+    ($n:ident, $body:ident, $($j:literal)*) => {
+        $( if $j < $n { $body!($j); } )*
+    };
+}
+
 /// In-place `L D L^T` factorization of a fixed-size symmetric matrix (lower triangle read):
 /// the unit lower factor `L` is written below the diagonal and `1 / D` on it (the inverse
 /// pivots, which the solves multiply by). No square root: each column's chain of dependent
@@ -175,54 +191,101 @@ pub fn cholesky_solve_in_place(l: &[f64], m: usize, b: &mut [f64]) {
 /// system with the identity. The compile-time size lets the compiler unroll the loops and drop
 /// the bounds checks that dominate a run-time size at these dimensions (measured with
 /// Cholesky: a 6- or 7-variable system with run-time bounds cost about 1,500 instructions to
-/// factor). Returns false when a pivot is not positive or not finite.
+/// factor); each column is expanded at a literal index, so that its loops have fixed trip
+/// counts too (the same operations in the same order; callgrind, `saturated_calls 10000` on
+/// the paper's vehicle: the triangular loops left rolled cost about 1,100 instructions a call
+/// more, and an interior-point iteration 11.8k instructions instead of 9.7k; past
+/// [`LDL_PADDED_MAX`], loops over the columns). Returns false when a pivot is not positive or
+/// not finite.
 #[must_use]
 pub fn ldl_padded<const N: usize>(a: &mut [[f64; N]; N]) -> bool {
+    if N > LDL_PADDED_MAX {
+        let mut d = [0.0; N];
+        return (0..N).all(|j| ldl_column(a, &mut d, j));
+    }
     // The pivots themselves, for the row products `L_jk D_k`.
     let mut d = [0.0; N];
-    for j in 0..N {
-        let mut v = [0.0; N];
-        let mut dj = a[j][j];
-        for k in 0..j {
-            v[k] = a[j][k] * d[k];
-            dj -= a[j][k] * v[k];
-        }
-        if !(dj > 0.0 && dj <= f64::MAX) {
-            return false;
-        }
-        d[j] = dj;
-        let inv = 1.0 / dj;
-        a[j][j] = inv;
-        for i in j + 1..N {
-            let mut s = a[i][j];
-            for k in 0..j {
-                s -= a[i][k] * v[k];
+    macro_rules! column {
+        ($j:literal) => {
+            if !ldl_column(a, &mut d, $j) {
+                return false;
             }
-            a[i][j] = s * inv;
+        };
+    }
+    each_index!(N, column, 0 1 2 3 4 5 6 7 8 9 10 11 12 13 14 15);
+    true
+}
+
+/// Column `j` of [`ldl_padded`]: its pivot from the row products `L_jk D_k`, then the column
+/// below it (inlined, so that at a literal `j` every loop has a fixed trip count).
+#[inline(always)]
+fn ldl_column<const N: usize>(a: &mut [[f64; N]; N], d: &mut [f64; N], j: usize) -> bool {
+    let mut v = [0.0; N];
+    let mut dj = a[j][j];
+    for k in 0..j {
+        v[k] = a[j][k] * d[k];
+        dj -= a[j][k] * v[k];
+    }
+    if !(dj > 0.0 && dj <= f64::MAX) {
+        return false;
+    }
+    d[j] = dj;
+    let inv = 1.0 / dj;
+    a[j][j] = inv;
+    for i in j + 1..N {
+        let mut s = a[i][j];
+        for k in 0..j {
+            s -= a[i][k] * v[k];
         }
+        a[i][j] = s * inv;
     }
     true
 }
 
-/// Solves `L D L^T x = b` in place with the factor of [`ldl_padded`].
+/// Solves `L D L^T x = b` in place with the factor of [`ldl_padded`] (each row of the two
+/// triangular solves expanded at a literal index, as the factorization's columns).
 pub fn ldl_padded_solve<const N: usize>(l: &[[f64; N]; N], b: &mut [f64; N]) {
-    for i in 0..N {
-        let mut s = b[i];
-        for k in 0..i {
-            s -= l[i][k] * b[k];
-        }
-        b[i] = s;
+    if N > LDL_PADDED_MAX {
+        (0..N).for_each(|i| forward_row(l, b, i));
+        (0..N).for_each(|i| b[i] *= l[i][i]);
+        (0..N).rev().for_each(|i| backward_row(l, b, i));
+        return;
     }
+    macro_rules! forward {
+        ($i:literal) => {
+            forward_row(l, b, $i);
+        };
+    }
+    each_index!(N, forward, 0 1 2 3 4 5 6 7 8 9 10 11 12 13 14 15);
     for i in 0..N {
         b[i] *= l[i][i];
     }
-    for i in (0..N).rev() {
-        let mut s = b[i];
-        for k in i + 1..N {
-            s -= l[k][i] * b[k];
-        }
-        b[i] = s;
+    macro_rules! backward {
+        ($i:literal) => {
+            backward_row(l, b, $i);
+        };
     }
+    each_index!(N, backward, 15 14 13 12 11 10 9 8 7 6 5 4 3 2 1 0);
+}
+
+/// Row `i` of the forward solve with the unit lower factor (inlined, as [`ldl_column`]).
+#[inline(always)]
+fn forward_row<const N: usize>(l: &[[f64; N]; N], b: &mut [f64; N], i: usize) {
+    let mut s = b[i];
+    for k in 0..i {
+        s -= l[i][k] * b[k];
+    }
+    b[i] = s;
+}
+
+/// Row `i` of the backward solve with the factor's transpose (inlined, as [`ldl_column`]).
+#[inline(always)]
+fn backward_row<const N: usize>(l: &[[f64; N]; N], b: &mut [f64; N], i: usize) {
+    let mut s = b[i];
+    for k in i + 1..N {
+        s -= l[k][i] * b[k];
+    }
+    b[i] = s;
 }
 
 /// [`ldl_padded`] at a run-time size: the `m x m` symmetric matrix `a` (row-major, leading
@@ -383,6 +446,80 @@ mod tests {
         }
         assert_eq!(&xg[6..], &[0.0, 0.0]);
         assert_eq!(&xh[6..], &[0.0, 0.0]);
+    }
+
+    /// The fixed-size `L D L^T` and its solve, one instance per column and row, take the
+    /// operations of the rolled loops in the same order: the same bits as the run-time factor
+    /// and as a rolled solve, at sizes up to `LDL_PADDED_MAX` and past it.
+    #[test]
+    fn the_fixed_size_ldl_takes_the_rolled_loops_bits() {
+        fn check<const N: usize>(seed: u64) {
+            let mut state = seed;
+            let mut rnd = || {
+                state = state
+                    .wrapping_mul(6_364_136_223_846_793_005)
+                    .wrapping_add(1_442_695_040_888_963_407);
+                (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+            };
+            // S = B B^T + 0.1 I, B of N x 3 random entries: positive definite, far from
+            // diagonal.
+            let b: [[f64; 3]; N] = core::array::from_fn(|_| core::array::from_fn(|_| rnd()));
+            let a: [[f64; N]; N] = core::array::from_fn(|i| {
+                core::array::from_fn(|j| {
+                    let dot: f64 = (0..3).map(|k| b[i][k] * b[j][k]).sum();
+                    dot + if i == j { 0.1 } else { 0.0 }
+                })
+            });
+            let rhs: [f64; N] = core::array::from_fn(|_| rnd());
+            let mut fixed = a;
+            assert!(ldl_padded(&mut fixed), "size {N}");
+            let mut rolled = alloc::vec::Vec::from(a.as_flattened());
+            assert!(ldl_in_place(&mut rolled, N), "size {N}");
+            for i in 0..N {
+                for j in 0..=i {
+                    assert_eq!(
+                        fixed[i][j].to_bits(),
+                        rolled[i * N + j].to_bits(),
+                        "{N}: {i} {j}"
+                    );
+                }
+            }
+            let mut x = rhs;
+            ldl_padded_solve(&fixed, &mut x);
+            // The solve as rolled loops, in the same order.
+            let mut y = rhs;
+            for i in 0..N {
+                for k in 0..i {
+                    y[i] -= fixed[i][k] * y[k];
+                }
+            }
+            for i in 0..N {
+                y[i] *= fixed[i][i];
+            }
+            for i in (0..N).rev() {
+                for k in i + 1..N {
+                    y[i] -= fixed[k][i] * y[k];
+                }
+            }
+            for i in 0..N {
+                assert_eq!(x[i].to_bits(), y[i].to_bits(), "{N}: {i}");
+            }
+        }
+        check::<1>(1);
+        check::<2>(2);
+        check::<3>(3);
+        check::<5>(5);
+        check::<6>(6);
+        check::<7>(7);
+        check::<8>(8);
+        check::<9>(9);
+        check::<11>(11);
+        check::<12>(12);
+        check::<13>(13);
+        check::<16>(16);
+        // Past the instances: the loops over columns and rows.
+        check::<{ LDL_PADDED_MAX + 1 }>(17);
+        check::<24>(24);
     }
 
     /// The run-time `L D L^T` past its stack buffers (more than 64 variables, where a pivot is
