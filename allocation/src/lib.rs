@@ -83,8 +83,9 @@
 //! the precomputed `H = A^T W A + lambda I` (`J` is the identity on a free group and one
 //! unit vector on an arc or a line): as `J^T (H J)` from `H`'s rows for six groups, group
 //! pair by group pair from its 2 x 2 blocks otherwise; it is factored at a compiled size per
-//! variable count. The loop runs at a compiled group count (fixed loop bounds) for four, six
-//! and eight groups, at the run-time count for others. At those counts, while every set is a
+//! variable count (`L D L^T`, each column expanded at a literal index so that its loops
+//! unroll: [`linalg::ldl_padded`]). The loop runs at a compiled group count (fixed loop
+//! bounds) for four, six and eight groups, at the run-time count for others. At those counts, while every set is a
 //! disc or a wedge and every group free or on its arc (most saturated calls of the paper's
 //! vehicle without the rate limit) and the variables are at most 12, the loop runs as a lean
 //! copy (`Primal::lean` in `primal.rs`: every array on the stack at a compiled variable count,
