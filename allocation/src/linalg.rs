@@ -168,9 +168,9 @@ pub fn cholesky_solve_in_place(l: &[f64], m: usize, b: &mut [f64]) {
     }
 }
 
-/// The largest size at which [`ldl_padded`] and [`ldl_padded_solve`] run one instance per
-/// column and row (the interior point's 16 coordinates for eight groups); a larger `N` runs
-/// the same operations as loops over the columns and rows.
+/// The largest size at which [`ldl_padded`] and [`ldl_padded_solve`] expand each column and
+/// row at a literal index (the interior point's 16 coordinates for eight groups); a larger
+/// `N` runs the same operations as loops over the columns and rows.
 pub const LDL_PADDED_MAX: usize = 16;
 
 /// Expands the macro `$body!(j)` for every literal `j` listed that is below `N`, in the
@@ -448,9 +448,9 @@ mod tests {
         assert_eq!(&xh[6..], &[0.0, 0.0]);
     }
 
-    /// The fixed-size `L D L^T` and its solve, one instance per column and row, take the
-    /// operations of the rolled loops in the same order: the same bits as the run-time factor
-    /// and as a rolled solve, at sizes up to `LDL_PADDED_MAX` and past it.
+    /// The fixed-size `L D L^T` and its solve, each column and row expanded at a literal
+    /// index, take the operations of the rolled loops in the same order: the same bits as the
+    /// run-time factor and as a rolled solve, at sizes up to `LDL_PADDED_MAX` and past it.
     #[test]
     fn the_fixed_size_ldl_takes_the_rolled_loops_bits() {
         fn check<const N: usize>(seed: u64) {
