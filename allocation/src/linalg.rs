@@ -505,21 +505,13 @@ mod tests {
                 assert_eq!(x[i].to_bits(), y[i].to_bits(), "{N}: {i}");
             }
         }
-        check::<1>(1);
-        check::<2>(2);
-        check::<3>(3);
-        check::<5>(5);
-        check::<6>(6);
-        check::<7>(7);
-        check::<8>(8);
-        check::<9>(9);
-        check::<11>(11);
-        check::<12>(12);
-        check::<13>(13);
-        check::<16>(16);
-        // Past the instances: the loops over columns and rows.
-        check::<{ LDL_PADDED_MAX + 1 }>(17);
-        check::<24>(24);
+        // Every size the allocators use, and past the expansion (loops over the columns and
+        // rows), each with its own random matrix.
+        macro_rules! sizes {
+            ($($n:literal)*) => { $( check::<$n>($n); )* };
+        }
+        sizes!(1 2 3 4 5 6 7 8 9 10 11 12 13 14 15 16 17 24);
+        const { assert!(LDL_PADDED_MAX < 17) };
     }
 
     /// The run-time `L D L^T` past its stack buffers (more than 64 variables, where a pivot is
