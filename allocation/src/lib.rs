@@ -85,15 +85,15 @@
 //! pair by group pair from its 2 x 2 blocks otherwise; it is factored at a compiled size per
 //! variable count (`L D L^T`, each column expanded at a literal index so that its loops
 //! unroll: [`linalg::ldl_padded`]). The loop runs at a compiled group count (fixed loop
-//! bounds) for four, six and eight groups, at the run-time count for others. At those counts, while every set is a
-//! disc or a wedge and every group free or on its arc (most saturated calls of the paper's
-//! vehicle without the rate limit) and the variables are at most 12, the loop runs as a lean
-//! copy (`Primal::lean` in `primal.rs`: every array on the stack at a compiled variable count,
-//! the groups plus the free ones, without the general loop's per-group buffers and
-//! bookkeeping) with the same arithmetic in the same order (its Newton matrix assembled as
-//! the general loop's at that group count), so the same path to the bit (tested against the
-//! general loop on four, six and eight groups; `budget_misses`' 24,000,000 random calls take
-//! the same steps);
+//! bounds) for four, six and eight groups, at the run-time count for others. At those
+//! counts, while every set is a disc or a wedge and every group free or on its arc (most
+//! saturated calls of the paper's vehicle without the rate limit) and the variables are at
+//! most 12, the loop runs as a lean copy (`Primal::lean` in `primal.rs`: every array on the
+//! stack at a compiled variable count, the groups plus the free ones, without the general
+//! loop's per-group buffers and bookkeeping) with the same arithmetic in the same order (its
+//! Newton matrix assembled as the general loop's at that group count), so the same path to the
+//! bit (tested against the general loop on four, six and eight groups; `budget_misses`'
+//! 24,000,000 random calls take the same steps);
 //! where the general loop's rarer machinery is needed (a KKT-tight point the certificate
 //! does not prove, a wedge's edge within the step, a slow or crawling step, a failed line
 //! search) it hands its point over, and the general loop goes on as if it had taken those
